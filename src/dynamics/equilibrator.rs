@@ -1,0 +1,55 @@
+//! The dynamic ramp as an [`Equilibrator`]: integrate with the barostat (and the global drag) until the
+//! equilibrium criterion of MODEL.md section 5 holds, checked every `check_interval` steps.
+
+use super::{DynamicsParams, Integrator};
+use crate::model::stress::pressure;
+use crate::model::{LawParams, Load, Packing};
+use crate::protocol::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
+
+pub struct DynamicEquilibrator {
+    pub law: LawParams,
+    pub params: DynamicsParams,
+    /// Relative tolerance of the criterion (1e-4 in MODEL.md).
+    pub tolerance: f64,
+    /// Steps between two checks of the criterion.
+    pub check_interval: u64,
+    /// Longest simulated time spent on one state (T0) before giving up on it.
+    pub max_time: f64,
+}
+
+impl Equilibrator for DynamicEquilibrator {
+    fn name(&self) -> &'static str {
+        "dynamic"
+    }
+
+    fn equilibrate(
+        &mut self,
+        packing: &mut Packing,
+        load: Load,
+        monitor: &mut dyn Monitor,
+    ) -> Result<EquilibriumReport, SolverError> {
+        let start = packing.time;
+        let mut it = Integrator::new(self.law, self.params, packing)?;
+        let mut residuals = it.residuals(packing, &load);
+        while !residuals.is_equilibrium(self.tolerance) && packing.time - start < self.max_time {
+            it.run(packing, &load, self.params.drag, self.check_interval)?;
+            residuals = it.residuals(packing, &load);
+            monitor.update(&Progress {
+                time: packing.time - start,
+                steps: it.steps,
+                relative_residual: residuals.relative(),
+                clusters: None,
+                particle_steps: it.steps * packing.len() as u64,
+            });
+        }
+        it.store_history(packing);
+        Ok(EquilibriumReport {
+            residuals,
+            equilibrium: residuals.is_equilibrium(self.tolerance),
+            steps: it.steps,
+            simulated_time: packing.time - start,
+            pressure: pressure(&it.stress(packing)),
+            contacts: it.forces.contacts,
+        })
+    }
+}

@@ -1,0 +1,267 @@
+//! The dynamic route to equilibrium: discrete-element time integration (MODEL.md section 6).
+//!
+//! Disks follow Newton's equations for their peculiar velocities `v_i` (relative to the affine field of
+//! the deforming cell) and angular velocities, integrated with velocity Verlet (kick, drift, force, kick).
+//! The contact history is advanced with the half-step velocities, which are exactly the velocities of the
+//! drift, so `du_T` is the relative tangential displacement of the step.
+//!
+//! Equations, with `D = diag(eps_1, eps_2)` the cell strain rate `eps_k = dL_k/dt / L_k`:
+//! - `m_i dv_i/dt = F_i - m_i (D + gamma) v_i`, `I_i domega_i/dt = T_i - I_i gamma omega_i`,
+//!   `ds_i/dt = diag(L)^-1 v_i`; `gamma` is an optional global drag rate (zero during aggregation);
+//! - the cell (an adapted Parrinello-Rahman equation for each edge):
+//!   `d eps_k / dt = (sigma_kk - sigma_ext) A / (M_c L_k^2) - eta_c eps_k`, with `M_c` the cell mass
+//!   (`cell_mass` times the total grain mass) and `eta_c` a damping rate; `|eps_k| <= 0.05 / T0`.
+//!
+//! Time step: `dt = time_step_factor / omega_max`, with `omega_max` the largest angular frequency of
+//! one contact between the two lightest disks over the normal, tangential-rotational and rolling modes
+//! ([`crate::model::law::stiffest_frequency`]). Velocity Verlet is stable for `dt < 2/omega`; a disk with
+//! `z` contacts has modes up to about `sqrt(z) omega_max` (about 2.5 `omega_max` for `z = 6`), so the
+//! default `time_step_factor = 0.2` keeps a factor of 4 below the stability limit.
+
+use crate::model::forces::{compute_forces_with, ForceState};
+use crate::model::law::{stiffest_frequency, LawParams};
+use crate::model::neighbors::{NeighborError, NeighborList};
+use crate::model::stress::stress_tensor;
+use crate::model::{Load, Packing, Residuals};
+use serde::{Deserialize, Serialize};
+
+/// Numerical parameters of the dynamics (units of `a`, `F0`, `m`, `T0`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DynamicsParams {
+    /// `dt omega_max` (see the module docs).
+    pub time_step_factor: f64,
+    /// Global drag rate `gamma` (1/T0) while seeking equilibrium under load.
+    pub drag: f64,
+    /// Cell mass `M_c` in units of the total grain mass.
+    pub cell_mass: f64,
+    /// Cell damping rate `eta_c` (1/T0).
+    pub cell_damping: f64,
+    /// Cap of the cell strain rate `|dL/dt| / L` (1/T0).
+    pub max_strain_rate: f64,
+    /// Verlet skin (units of `a`).
+    pub skin: f64,
+}
+
+impl Default for DynamicsParams {
+    fn default() -> Self {
+        DynamicsParams {
+            time_step_factor: 0.2,
+            drag: 0.2,
+            cell_mass: 0.01,
+            cell_damping: 1.0,
+            max_strain_rate: 0.05,
+            skin: 0.1,
+        }
+    }
+}
+
+/// Why the dynamics stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DynamicsError {
+    #[error(transparent)]
+    Neighbors(#[from] NeighborError),
+    #[error(
+        "the integration blew up at t = {time:.4} T0 (step {step}): {reason}; the time step \
+         dt = {dt:.3e} T0 is probably past the stability limit (lower dynamics.time_step_factor)"
+    )]
+    Unstable {
+        time: f64,
+        step: u64,
+        dt: f64,
+        reason: String,
+    },
+}
+
+/// The integrator: owns the neighbour list and the forces of the last evaluation (caches only; the state
+/// is the [`Packing`]).
+pub struct Integrator {
+    pub law: LawParams,
+    pub params: DynamicsParams,
+    pub dt: f64,
+    pub list: NeighborList,
+    pub forces: ForceState,
+    /// Steps taken by this integrator.
+    pub steps: u64,
+    /// Cell acceleration `d eps / dt` of the last evaluation.
+    cell_acceleration: [f64; 2],
+}
+
+impl Integrator {
+    /// Set up for a packing: build the neighbour list from the packing's contact history and evaluate the
+    /// forces (with no history increment), so that the state alone determines what follows.
+    pub fn new(
+        law: LawParams,
+        params: DynamicsParams,
+        packing: &mut Packing,
+    ) -> Result<Self, DynamicsError> {
+        let omega = stiffest_frequency(
+            &law,
+            4.0 * packing.grains.min_radius().powi(2),
+            packing.grains.min_radius(),
+        );
+        let mut it = Integrator {
+            law,
+            params,
+            dt: params.time_step_factor / omega,
+            list: NeighborList::new(params.skin),
+            forces: ForceState::new(packing.len()),
+            steps: 0,
+            cell_acceleration: [0.0; 2],
+        };
+        it.list.build(packing, &law)?;
+        crate::model::forces::compute_forces(&law, packing, &mut it.list, 0.0, &mut it.forces);
+        Ok(it)
+    }
+
+    /// Write the contact history back into the packing.
+    pub fn store_history(&self, packing: &mut Packing) {
+        self.list.store_history(packing);
+    }
+
+    /// Residuals of the current state under a load.
+    pub fn residuals(&self, packing: &Packing, load: &Load) -> Residuals {
+        Residuals::measure(packing, &self.forces, load)
+    }
+
+    /// Stress tensor of the current state.
+    pub fn stress(&self, packing: &Packing) -> [f64; 4] {
+        stress_tensor(packing, &self.forces)
+    }
+
+    /// Advance `n` steps under the load with the drag rate `drag`.
+    pub fn run(
+        &mut self,
+        packing: &mut Packing,
+        load: &Load,
+        drag: f64,
+        n: u64,
+    ) -> Result<(), DynamicsError> {
+        let rolling = self.law.has_rolling();
+        let adhesion = self.law.has_adhesion();
+        match (load.target_stress(), rolling, adhesion) {
+            (None, true, true) => self.run_with::<true, true, false>(packing, [0.0; 2], drag, n),
+            (None, true, false) => self.run_with::<true, false, false>(packing, [0.0; 2], drag, n),
+            (None, false, true) => self.run_with::<false, true, false>(packing, [0.0; 2], drag, n),
+            (None, false, false) => {
+                self.run_with::<false, false, false>(packing, [0.0; 2], drag, n)
+            }
+            (Some(t), true, true) => self.run_with::<true, true, true>(packing, t, drag, n),
+            (Some(t), true, false) => self.run_with::<true, false, true>(packing, t, drag, n),
+            (Some(t), false, true) => self.run_with::<false, true, true>(packing, t, drag, n),
+            (Some(t), false, false) => self.run_with::<false, false, true>(packing, t, drag, n),
+        }?;
+        self.check_stable(packing)
+    }
+
+    /// Detect a blow-up: non-finite state, or a disk moving more than a tenth of its radius per step.
+    fn check_stable(&self, packing: &Packing) -> Result<(), DynamicsError> {
+        let fail = |reason: String| {
+            Err(DynamicsError::Unstable {
+                time: packing.time,
+                step: self.steps,
+                dt: self.dt,
+                reason,
+            })
+        };
+        if !packing.is_finite() || !self.forces.force.iter().flatten().all(|f| f.is_finite()) {
+            return fail("a non-finite position, velocity or force appeared".into());
+        }
+        for (i, v) in packing.velocity.iter().enumerate() {
+            let speed = (v[0] * v[0] + v[1] * v[1]).sqrt();
+            let r = packing.grains.radius[i];
+            let spin = packing.angular_velocity[i].abs() * r;
+            if (speed + spin) * self.dt > 0.1 * r {
+                return fail(format!(
+                    "disk {i} moves {:.3e} a per step, over a tenth of its radius",
+                    (speed + spin) * self.dt
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn run_with<const ROLLING: bool, const ADHESION: bool, const BAROSTAT: bool>(
+        &mut self,
+        p: &mut Packing,
+        target: [f64; 2],
+        drag: f64,
+        n: u64,
+    ) -> Result<(), DynamicsError> {
+        let dt = self.dt;
+        let half = 0.5 * dt;
+        let cap = self.params.max_strain_rate;
+        let cell_mass = self.params.cell_mass * p.grains.total_mass();
+        let cell_damping = self.params.cell_damping;
+        for _ in 0..n {
+            // First kick with the forces of the last evaluation.
+            kick(p, &self.forces, drag, half);
+            if BAROSTAT {
+                for k in 0..2 {
+                    p.strain_rate[k] =
+                        (p.strain_rate[k] + half * self.cell_acceleration[k]).clamp(-cap, cap);
+                    p.cell.lengths[k] *= (p.strain_rate[k] * dt).exp();
+                }
+            }
+            // Drift in reduced coordinates.
+            let [l0, l1] = p.cell.lengths;
+            let (inv0, inv1) = (dt / l0, dt / l1);
+            for ((s, v), (th, w)) in p
+                .position
+                .iter_mut()
+                .zip(&p.velocity)
+                .zip(p.rotation.iter_mut().zip(&p.angular_velocity))
+            {
+                s[0] += inv0 * v[0];
+                s[1] += inv1 * v[1];
+                *th += dt * w;
+            }
+            if self.list.needs_rebuild(p) {
+                self.list.rebuild(p, &self.law)?;
+            }
+            compute_forces_with::<ROLLING, ADHESION>(
+                &self.law,
+                p,
+                &mut self.list,
+                dt,
+                &mut self.forces,
+            );
+            // Second kick.
+            kick(p, &self.forces, drag, half);
+            if BAROSTAT {
+                let sigma = stress_tensor(p, &self.forces);
+                let area = p.cell.area();
+                for k in 0..2 {
+                    let l = p.cell.lengths[k];
+                    let diag = if k == 0 { sigma[0] } else { sigma[3] };
+                    self.cell_acceleration[k] = (diag - target[k]) * area / (cell_mass * l * l)
+                        - cell_damping * p.strain_rate[k];
+                    p.strain_rate[k] =
+                        (p.strain_rate[k] + half * self.cell_acceleration[k]).clamp(-cap, cap);
+                }
+            }
+            p.time += dt;
+            self.steps += 1;
+        }
+        Ok(())
+    }
+}
+
+/// Half kick: `v += dt/2 (F/m - (D + gamma) v)`, `omega += dt/2 (T/I - gamma omega)`.
+#[inline]
+fn kick(p: &mut Packing, forces: &ForceState, drag: f64, half: f64) {
+    let [e0, e1] = p.strain_rate;
+    let (c0, c1) = (drag + e0, drag + e1);
+    let g = &p.grains;
+    for i in 0..p.velocity.len() {
+        let f = forces.force[i];
+        let v = &mut p.velocity[i];
+        v[0] += half * (f[0] * g.inv_mass[i] - c0 * v[0]);
+        v[1] += half * (f[1] * g.inv_mass[i] - c1 * v[1]);
+        let w = &mut p.angular_velocity[i];
+        *w += half * (forces.torque[i] * g.inv_inertia[i] - drag * *w);
+    }
+}
+
+pub mod equilibrator;
+pub use equilibrator::DynamicEquilibrator;

@@ -1,0 +1,429 @@
+//! Run configuration: TOML files read with serde, every key documented with its unit and default,
+//! validated with errors that name the key (MODEL.md gives the defaults; README.md lists the keys).
+//!
+//! Overrides `--set section.key=value` are applied to the TOML document before it is read, so they are
+//! checked exactly like the file.
+
+use crate::dynamics::DynamicsParams;
+use crate::model::LawParams;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A configuration error: the file or key, and what was expected.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("config {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("config key `{key}`: expected {expected}, got {got}")]
+    Value {
+        key: String,
+        expected: String,
+        got: String,
+    },
+    #[error("--set `{0}`: expected section.key=value (for example law.mu_r=0)")]
+    Override(String),
+}
+
+/// Sample size and seeds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SampleConfig {
+    /// Number of disks `N`.
+    pub n: usize,
+    /// Number of independent samples (run one after the other; sample `k` uses RNG stream `k`).
+    pub samples: usize,
+    /// Seed of the run's random numbers.
+    pub seed: u64,
+}
+
+impl Default for SampleConfig {
+    fn default() -> Self {
+        SampleConfig {
+            n: 400,
+            samples: 1,
+            seed: 1,
+        }
+    }
+}
+
+/// The interaction law (MODEL.md section 4, Table 1); units `a = F0 = m = 1`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LawConfig {
+    /// Friction coefficient `mu`.
+    pub mu: f64,
+    /// Normal stiffness `K_N a / F0`.
+    pub k_n: f64,
+    /// `K_T / K_N`.
+    pub k_t_over_k_n: f64,
+    /// Adhesion range `D0 / a`.
+    pub d0: f64,
+    /// `K_R / (K_N a^2)`.
+    pub k_r_over_k_n_a2: f64,
+    /// Rolling-resistance length `mu_R / a` (0 switches rolling resistance off).
+    pub mu_r: f64,
+    /// Damping ratio `zeta` of the normal dashpot, `alpha_N = 2 zeta sqrt(m_ij K_N)`.
+    pub zeta: f64,
+    /// Adhesion on (`F0` attraction) or off (a cohesionless scene).
+    pub adhesion: bool,
+}
+
+impl Default for LawConfig {
+    fn default() -> Self {
+        LawConfig {
+            mu: 0.5,
+            k_n: 1e5,
+            k_t_over_k_n: 1.0,
+            d0: 1e-3,
+            k_r_over_k_n_a2: 1e-4,
+            mu_r: 0.005,
+            zeta: 0.5,
+            adhesion: true,
+        }
+    }
+}
+
+impl LawConfig {
+    pub fn params(&self) -> LawParams {
+        LawParams {
+            normal_stiffness: self.k_n,
+            tangential_stiffness: self.k_t_over_k_n * self.k_n,
+            rolling_stiffness: self.k_r_over_k_n_a2 * self.k_n,
+            friction: self.mu,
+            rolling_friction: self.mu_r,
+            adhesion_force: if self.adhesion { 1.0 } else { 0.0 },
+            adhesion_range: self.d0,
+            damping_ratio: self.zeta,
+        }
+    }
+}
+
+/// The initial gas (MODEL.md section 7.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GasConfig {
+    /// Solid fraction `Phi_I` of the gas.
+    pub solid_fraction: f64,
+    /// `V0 / V*`, the mean quadratic velocity of a disk of diameter `a` over `V* = sqrt(2 F0 D0 / m)`.
+    pub v0_over_vstar: f64,
+}
+
+impl Default for GasConfig {
+    fn default() -> Self {
+        GasConfig {
+            solid_fraction: 0.36,
+            v0_over_vstar: 1.0,
+        }
+    }
+}
+
+/// Ballistic aggregation (MODEL.md section 7.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AggregationConfig {
+    /// Give up if more than one cluster remains after this simulated time (T0).
+    pub max_time: f64,
+    /// Simulated time between two cluster counts (T0).
+    pub check_interval: f64,
+    /// Simulated time between two checkpoints of the aggregating gas (T0).
+    pub checkpoint_interval: f64,
+}
+
+impl Default for AggregationConfig {
+    fn default() -> Self {
+        AggregationConfig {
+            max_time: 20000.0,
+            check_interval: 1.0,
+            checkpoint_interval: 50.0,
+        }
+    }
+}
+
+/// The equilibrium criterion and how long to look for it (MODEL.md section 5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EquilibriumConfig {
+    /// Relative tolerance of the criterion (forces below `tol F1`, moments below `tol F1 a`, stress within
+    /// `tol F1 / a`).
+    pub tolerance: f64,
+    /// Time steps between two checks of the criterion.
+    pub check_interval: u64,
+    /// Longest simulated time spent on one state (T0); the state is recorded with `equilibrium = false`
+    /// if the criterion is not met by then.
+    pub max_time: f64,
+}
+
+impl Default for EquilibriumConfig {
+    fn default() -> Self {
+        EquilibriumConfig {
+            tolerance: 1e-4,
+            check_interval: 200,
+            max_time: 5000.0,
+        }
+    }
+}
+
+/// The loading programme (MODEL.md sections 7.3 to 7.5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProtocolConfig {
+    /// Assembly pressure `P*` (the initial state).
+    pub assembly_pressure: f64,
+    /// Last pressure of the consolidation ramp `P*`.
+    pub final_pressure: f64,
+    /// Pressure steps per decade (8: a factor `10^(1/8)` per step).
+    pub steps_per_decade: f64,
+    /// If set, unload from the last consolidated state down to this `P*`.
+    pub unload_to: Option<f64>,
+}
+
+impl Default for ProtocolConfig {
+    fn default() -> Self {
+        ProtocolConfig {
+            assembly_pressure: 0.01,
+            final_pressure: 13.3,
+            steps_per_decade: 8.0,
+            unload_to: None,
+        }
+    }
+}
+
+/// A whole run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub sample: SampleConfig,
+    pub law: LawConfig,
+    pub gas: GasConfig,
+    pub aggregation: AggregationConfig,
+    pub dynamics: DynamicsParams,
+    pub equilibrium: EquilibriumConfig,
+    pub protocol: ProtocolConfig,
+}
+
+/// The built-in quick scenario: a few hundred disks, rolling resistance on, the whole ramp to 13.3.
+pub const QUICK: &str = include_str!("../../configs/quick.toml");
+
+impl Config {
+    /// Read a TOML file, apply `--set` overrides, validate.
+    pub fn from_file(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml(&text, &path.display().to_string(), overrides)
+    }
+
+    /// Read TOML text (`origin` names it in errors), apply overrides, validate.
+    pub fn from_toml(text: &str, origin: &str, overrides: &[String]) -> Result<Self, ConfigError> {
+        let mut doc: toml::Table =
+            text.parse()
+                .map_err(|e: toml::de::Error| ConfigError::Parse {
+                    origin: origin.to_string(),
+                    message: e.to_string(),
+                })?;
+        for o in overrides {
+            apply_override(&mut doc, o)?;
+        }
+        let config: Config = doc
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                origin: origin.to_string(),
+                message: e.to_string(),
+            })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The built-in quick scenario.
+    pub fn quick(overrides: &[String]) -> Result<Self, ConfigError> {
+        Self::from_toml(QUICK, "built-in quick scenario", overrides)
+    }
+
+    /// The configuration as TOML (what a run directory records).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a config always serialises")
+    }
+
+    /// Check every value: finite, in range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let s = &self.sample;
+        check("sample.n", s.n as f64, "an integer >= 2", |x| x >= 2.0)?;
+        check("sample.samples", s.samples as f64, "an integer >= 1", |x| {
+            x >= 1.0
+        })?;
+        let l = &self.law;
+        check("law.mu", l.mu, "a finite number >= 0", |x| x >= 0.0)?;
+        check("law.k_n", l.k_n, "a finite number > 0", |x| x > 0.0)?;
+        check(
+            "law.k_t_over_k_n",
+            l.k_t_over_k_n,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check("law.d0", l.d0, "a finite number in (0, 0.5)", |x| {
+            x > 0.0 && x < 0.5
+        })?;
+        check(
+            "law.k_r_over_k_n_a2",
+            l.k_r_over_k_n_a2,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check("law.mu_r", l.mu_r, "a finite number >= 0", |x| x >= 0.0)?;
+        check("law.zeta", l.zeta, "a finite number >= 0", |x| x >= 0.0)?;
+        let g = &self.gas;
+        check(
+            "gas.solid_fraction",
+            g.solid_fraction,
+            "a number in (0, 0.5]",
+            |x| x > 0.0 && x <= 0.5,
+        )?;
+        check(
+            "gas.v0_over_vstar",
+            g.v0_over_vstar,
+            "a finite number >= 0",
+            |x| x >= 0.0,
+        )?;
+        let a = &self.aggregation;
+        check(
+            "aggregation.max_time",
+            a.max_time,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check(
+            "aggregation.check_interval",
+            a.check_interval,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check(
+            "aggregation.checkpoint_interval",
+            a.checkpoint_interval,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        let d = &self.dynamics;
+        check(
+            "dynamics.time_step_factor",
+            d.time_step_factor,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check("dynamics.drag", d.drag, "a finite number >= 0", |x| {
+            x >= 0.0
+        })?;
+        check(
+            "dynamics.cell_mass",
+            d.cell_mass,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check(
+            "dynamics.cell_damping",
+            d.cell_damping,
+            "a finite number >= 0",
+            |x| x >= 0.0,
+        )?;
+        check(
+            "dynamics.max_strain_rate",
+            d.max_strain_rate,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check("dynamics.skin", d.skin, "a finite number > 0", |x| x > 0.0)?;
+        let e = &self.equilibrium;
+        check(
+            "equilibrium.tolerance",
+            e.tolerance,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check(
+            "equilibrium.check_interval",
+            e.check_interval as f64,
+            "an integer >= 1",
+            |x| x >= 1.0,
+        )?;
+        check(
+            "equilibrium.max_time",
+            e.max_time,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        let p = &self.protocol;
+        check(
+            "protocol.assembly_pressure",
+            p.assembly_pressure,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check(
+            "protocol.final_pressure",
+            p.final_pressure,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        check(
+            "protocol.steps_per_decade",
+            p.steps_per_decade,
+            "a finite number > 0",
+            |x| x > 0.0,
+        )?;
+        if let Some(u) = p.unload_to {
+            check("protocol.unload_to", u, "a finite number > 0", |x| x > 0.0)?;
+        }
+        Ok(())
+    }
+}
+
+fn check(
+    key: &str,
+    value: f64,
+    expected: &str,
+    ok: impl Fn(f64) -> bool,
+) -> Result<(), ConfigError> {
+    if value.is_finite() && ok(value) {
+        Ok(())
+    } else {
+        Err(ConfigError::Value {
+            key: key.to_string(),
+            expected: expected.to_string(),
+            got: value.to_string(),
+        })
+    }
+}
+
+/// Apply `section.key=value` to a TOML document; the value is read as TOML (`0.5`, `true`, `"x"`),
+/// falling back to a string.
+fn apply_override(doc: &mut toml::Table, text: &str) -> Result<(), ConfigError> {
+    let (path, value) = text
+        .split_once('=')
+        .ok_or_else(|| ConfigError::Override(text.to_string()))?;
+    let keys: Vec<&str> = path.trim().split('.').collect();
+    if keys.len() != 2 || keys.iter().any(|k| k.is_empty()) {
+        return Err(ConfigError::Override(text.to_string()));
+    }
+    let value_text = value.trim();
+    let parsed: toml::Value = format!("v = {value_text}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value_text.to_string()));
+    let section = doc
+        .entry(keys[0].to_string())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    match section {
+        toml::Value::Table(t) => {
+            t.insert(keys[1].to_string(), parsed);
+            Ok(())
+        }
+        _ => Err(ConfigError::Override(text.to_string())),
+    }
+}

@@ -1,0 +1,9 @@
+//! `cohpack`: 2D assemblies of cohesive disks in a periodic cell under controlled stress.
+//!
+//! See `README.md` for the user's view and `docs/ARCHITECTURE.md` for the design.
+
+pub mod dynamics;
+pub mod io;
+pub mod model;
+pub mod protocol;
+pub mod run;

@@ -1,0 +1,95 @@
+//! The `cohpack` command line: subcommands map one-to-one onto the library's pieces.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use cohpack::io::config::Config;
+use cohpack::run::{run, RunOptions};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(
+    name = "cohpack",
+    version,
+    about = "2D cohesive granular packings: aggregation, consolidation, equilibrium"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the protocol of a config: gas, aggregation, assembly, consolidation (and unloading).
+    /// Without CONFIG it runs the built-in quick scenario.
+    Run {
+        /// A TOML config (see configs/ and README.md for the keys).
+        config: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Override a config key: --set section.key=value (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Continue the run in --out from its last checkpoint.
+        #[arg(long)]
+        resume: bool,
+        /// No progress lines.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Print a config (the built-in quick scenario, or CONFIG with --set applied) with every key.
+    Config {
+        config: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+fn load_config(config: &Option<PathBuf>, set: &[String]) -> Result<Config> {
+    Ok(match config {
+        Some(path) => Config::from_file(path, set)?,
+        None => Config::quick(set)?,
+    })
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            config,
+            out,
+            set,
+            resume,
+            quiet,
+        } => {
+            let config = load_config(&config, &set)?;
+            let summaries = run(
+                &config,
+                &out,
+                &RunOptions {
+                    resume,
+                    progress: !quiet,
+                },
+            )
+            .with_context(|| format!("run into {}", out.display()))?;
+            for s in &summaries {
+                let failed = s.rows.iter().filter(|r| !r.equilibrium).count();
+                let first = s.rows.first();
+                println!(
+                    "{}: {} states ({} not in equilibrium), Phi after P* = {:.4}: {:.4}, aggregation {:.1} s, total {:.1} s",
+                    s.dir.display(),
+                    s.rows.len(),
+                    failed,
+                    first.map_or(f64::NAN, |r| r.p_star),
+                    first.map_or(f64::NAN, |r| r.solid_fraction),
+                    s.aggregation_wall_s,
+                    s.wall_s
+                );
+            }
+        }
+        Command::Config { config, set } => {
+            print!("{}", load_config(&config, &set)?.to_toml());
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,219 @@
+//! The interaction law of one pair of disks (MODEL.md section 4).
+//!
+//! Sign conventions (stated once, used everywhere):
+//! - `n` points from disk `i` to disk `j`, `t = (-n_y, n_x)`;
+//! - the gap is `h = |l| - R_i - R_j` (negative = overlap);
+//! - forces are those exerted by `i` on `j`: `F = F_N n + F_T t`, `F_N > 0` repulsive;
+//! - the tangential force gives the torque `-R_i F_T` on `i` and `-R_j F_T` on `j`; the rolling moment
+//!   `Gamma` acts as `+Gamma` on `j` and `-Gamma` on `i`.
+//!
+//! The normal force is `F_N = F_e + F_a + F_v` with
+//! `F_e = K_N max(-h, 0)` (elastic repulsion), `F_a` the linear adhesion over the range `D0`
+//! (`-F0` in contact, `-F0 (1 - h/D0)` for `0 < h < D0`) and `F_v = -alpha_N dh/dt` the viscous damping,
+//! `alpha_N = 2 zeta sqrt(m_ij K_N)`, present in contact only. The elastic-adhesive part derives from the
+//! C1 potential [`normal_potential`].
+//!
+//! The tangential force and the rolling moment are history variables of a contact (`h <= 0`): elastic
+//! springs integrated incrementally (`dF_T = -K_T du_T`, `dGamma = -K_R d(theta_j - theta_i)`) and
+//! capped by Coulomb on the ELASTIC normal force, `|F_T| <= mu F_e`, `|Gamma| <= mu_R F_e`.
+//! They are created (at zero) when the gap closes and dropped when it opens.
+//!
+//! The kernels here are pure functions of plain numbers: both the dynamic ramp and the static solver call
+//! them, so the physics exists once.
+
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the interaction law, in the units of MODEL.md section 1 (`a = F0 = m = 1`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LawParams {
+    /// Normal stiffness `K_N` (units of `F0/a`).
+    pub normal_stiffness: f64,
+    /// Tangential stiffness `K_T` (units of `F0/a`).
+    pub tangential_stiffness: f64,
+    /// Rolling stiffness `K_R` (units of `F0 a`).
+    pub rolling_stiffness: f64,
+    /// Friction coefficient `mu`.
+    pub friction: f64,
+    /// Rolling-resistance length `mu_R` (units of `a`); zero switches rolling resistance off.
+    pub rolling_friction: f64,
+    /// Maximum adhesive force (units of `F0`); 1 with adhesion, 0 for a cohesionless scene.
+    pub adhesion_force: f64,
+    /// Range of the adhesion `D0` (units of `a`).
+    pub adhesion_range: f64,
+    /// Damping ratio `zeta` of the normal dashpot.
+    pub damping_ratio: f64,
+}
+
+impl LawParams {
+    /// Table 1 of the paper, with rolling resistance `mu_R / a = 0.005`.
+    pub fn paper(rolling_friction: f64) -> Self {
+        let normal_stiffness = 1e5;
+        LawParams {
+            normal_stiffness,
+            tangential_stiffness: normal_stiffness,
+            rolling_stiffness: 1e-4 * normal_stiffness,
+            friction: 0.5,
+            rolling_friction,
+            adhesion_force: 1.0,
+            adhesion_range: 1e-3,
+            damping_ratio: 0.5,
+        }
+    }
+
+    /// Does the scene have rolling resistance (a rolling spring per contact)?
+    pub fn has_rolling(&self) -> bool {
+        self.rolling_friction > 0.0
+    }
+
+    /// Does the scene have adhesion?
+    pub fn has_adhesion(&self) -> bool {
+        self.adhesion_force > 0.0
+    }
+
+    /// Interaction range beyond contact: `D0` with adhesion, 0 without.
+    pub fn range(&self) -> f64 {
+        if self.has_adhesion() {
+            self.adhesion_range
+        } else {
+            0.0
+        }
+    }
+
+    /// Equilibrium gap of a bonded pair under no load, `h0 = -F0/K_N`.
+    pub fn rest_gap(&self) -> f64 {
+        -self.adhesion_force / self.normal_stiffness
+    }
+
+    /// Dashpot coefficient `alpha_N = 2 zeta sqrt(m_ij K_N)` for the reduced mass `m_ij`.
+    pub fn dashpot(&self, reduced_mass: f64) -> f64 {
+        2.0 * self.damping_ratio * (reduced_mass * self.normal_stiffness).sqrt()
+    }
+}
+
+/// Elastic repulsion `F_e = K_N max(-h, 0)`.
+#[inline(always)]
+pub fn elastic_normal_force(p: &LawParams, gap: f64) -> f64 {
+    p.normal_stiffness * (-gap).max(0.0)
+}
+
+/// Adhesion `F_a(h)`: `-F0` in contact, linear decay to zero over `D0`, zero beyond.
+#[inline(always)]
+pub fn adhesive_normal_force(p: &LawParams, gap: f64) -> f64 {
+    if gap <= 0.0 {
+        -p.adhesion_force
+    } else if gap < p.adhesion_range {
+        -p.adhesion_force * (1.0 - gap / p.adhesion_range)
+    } else {
+        0.0
+    }
+}
+
+/// Potential of the elastic-adhesive normal force, `F_e + F_a = -dV/dh`:
+/// `V = K_N h^2/2 + F0 h - F0 D0/2` for `h <= 0`, `-F0 (D0 - h)^2 / (2 D0)` for `0 < h < D0`, 0 beyond.
+pub fn normal_potential(p: &LawParams, gap: f64) -> f64 {
+    let f0 = p.adhesion_force;
+    let d0 = p.adhesion_range;
+    if gap <= 0.0 {
+        0.5 * p.normal_stiffness * gap * gap + f0 * gap - 0.5 * f0 * d0
+    } else if gap < d0 {
+        -f0 * (d0 - gap) * (d0 - gap) / (2.0 * d0)
+    } else {
+        0.0
+    }
+}
+
+/// History of a contact: the tangential spring force and the rolling moment.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ContactHistory {
+    pub tangential_force: f64,
+    pub rolling_moment: f64,
+}
+
+/// Relative motion of a pair over one increment (a time step, or a static load increment).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairIncrement {
+    /// Rate of change of the gap `dh/dt` (used by the dashpot only).
+    pub gap_rate: f64,
+    /// Relative tangential displacement of the contact points `du_T`.
+    pub tangential_displacement: f64,
+    /// Relative rotation `d(theta_j - theta_i)`.
+    pub relative_rotation: f64,
+}
+
+/// Forces of a pair: the normal force and the contact's tangential force and rolling moment.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairForce {
+    pub normal_force: f64,
+    pub tangential_force: f64,
+    pub rolling_moment: f64,
+}
+
+/// Normal force of a pair out of contact (`h > 0`): adhesion only.
+#[inline(always)]
+pub fn distant_normal_force(p: &LawParams, gap: f64) -> f64 {
+    debug_assert!(gap > 0.0);
+    if gap < p.adhesion_range {
+        -p.adhesion_force * (1.0 - gap / p.adhesion_range)
+    } else {
+        0.0
+    }
+}
+
+/// Update the history of a contact (`h <= 0`) over one increment and return its forces.
+///
+/// The springs are advanced by the increment and returned onto the Coulomb and rolling caps
+/// (`|F_T| <= mu F_e`, `|Gamma| <= mu_R F_e`). `ROLLING = false` skips the rolling spring entirely
+/// (the scene has `mu_R = 0`); `ADHESION = false` skips the adhesive term.
+#[inline(always)]
+pub fn contact_force<const ROLLING: bool, const ADHESION: bool>(
+    p: &LawParams,
+    gap: f64,
+    increment: &PairIncrement,
+    dashpot: f64,
+    history: &mut ContactHistory,
+) -> PairForce {
+    let elastic = p.normal_stiffness * (-gap).max(0.0);
+    let adhesive = if ADHESION { -p.adhesion_force } else { 0.0 };
+    let normal_force = elastic + adhesive - dashpot * increment.gap_rate;
+
+    let coulomb = p.friction * elastic;
+    let trial =
+        history.tangential_force - p.tangential_stiffness * increment.tangential_displacement;
+    let tangential_force = trial.clamp(-coulomb, coulomb);
+    history.tangential_force = tangential_force;
+
+    let rolling_moment = if ROLLING {
+        let cap = p.rolling_friction * elastic;
+        let trial = history.rolling_moment - p.rolling_stiffness * increment.relative_rotation;
+        let moment = trial.clamp(-cap, cap);
+        history.rolling_moment = moment;
+        moment
+    } else {
+        0.0
+    };
+
+    PairForce {
+        normal_force,
+        tangential_force,
+        rolling_moment,
+    }
+}
+
+/// The smallest time scale of the contact law for disks of masses and inertias down to the given ones:
+/// `1/omega_max` with `omega_max` the largest of the normal (`sqrt(K_N/m_ij)`), tangential-rotational
+/// (`sqrt(K_T (1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j))`) and rolling (`sqrt(K_R (1/I_i + 1/I_j))`)
+/// angular frequencies of one contact between two of the lightest disks.
+pub fn stiffest_frequency(p: &LawParams, min_mass: f64, min_radius: f64) -> f64 {
+    let inertia = 0.5 * min_mass * min_radius * min_radius;
+    let reduced_mass = 0.5 * min_mass;
+    let normal = (p.normal_stiffness / reduced_mass).sqrt();
+    let tangential = (p.tangential_stiffness
+        * (2.0 / min_mass + 2.0 * min_radius * min_radius / inertia))
+        .sqrt();
+    let rolling = if p.has_rolling() {
+        (p.rolling_stiffness * 2.0 / inertia).sqrt()
+    } else {
+        0.0
+    };
+    normal.max(tangential).max(rolling)
+}

@@ -1,0 +1,123 @@
+//! A packing: the whole mechanical state of a sample, as plain serialisable data.
+//!
+//! Positions are reduced coordinates (MODEL.md section 3), velocities are peculiar velocities (relative to
+//! the affine field `dL/dt s`), the cell carries its strain rate `dL_k/dt / L_k`, and the contact list
+//! carries the history of every closed contact (MODEL.md section 4). Solvers keep their own caches
+//! (neighbour lists, matrices) and write the history back here when they hand the state over.
+
+use super::cell::{wrap_unit, Cell};
+use super::grains::Grains;
+use super::law::ContactHistory;
+
+/// A closed contact `i < j` and its history.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    pub i: u32,
+    pub j: u32,
+    pub history: ContactHistory,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Packing {
+    pub cell: Cell,
+    pub grains: Grains,
+    /// Reduced positions `s_i` (in `[0,1)` after [`Packing::wrap`]).
+    pub position: Vec<[f64; 2]>,
+    /// Rotations `theta_i`.
+    pub rotation: Vec<f64>,
+    /// Peculiar velocities `v_i`.
+    pub velocity: Vec<[f64; 2]>,
+    /// Angular velocities `omega_i`.
+    pub angular_velocity: Vec<f64>,
+    /// Cell strain rates `dL_k/dt / L_k`.
+    pub strain_rate: [f64; 2],
+    /// Closed contacts with their history, sorted by `(i, j)`.
+    pub contacts: Vec<Contact>,
+    /// Physical time (units of `T0`).
+    pub time: f64,
+}
+
+impl Packing {
+    /// A packing at rest with no contact history.
+    pub fn at_rest(cell: Cell, grains: Grains, position: Vec<[f64; 2]>) -> Self {
+        let n = grains.len();
+        assert_eq!(position.len(), n);
+        Packing {
+            cell,
+            grains,
+            position,
+            rotation: vec![0.0; n],
+            velocity: vec![[0.0; 2]; n],
+            angular_velocity: vec![0.0; n],
+            strain_rate: [0.0; 2],
+            contacts: Vec::new(),
+            time: 0.0,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.grains.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.grains.is_empty()
+    }
+
+    /// Solid fraction `Phi = sum pi R^2 / A`.
+    pub fn solid_fraction(&self) -> f64 {
+        self.grains.total_area() / self.cell.area()
+    }
+
+    /// Coordination number `z = 2 N_c / N` over all disks.
+    pub fn coordination(&self) -> f64 {
+        2.0 * self.contacts.len() as f64 / self.len() as f64
+    }
+
+    /// Wrap the reduced positions into `[0, 1)`.
+    pub fn wrap(&mut self) {
+        for s in &mut self.position {
+            s[0] = wrap_unit(s[0]);
+            s[1] = wrap_unit(s[1]);
+        }
+    }
+
+    /// Real position of disk `i`.
+    pub fn real_position(&self, i: usize) -> [f64; 2] {
+        self.cell.to_real(self.position[i])
+    }
+
+    /// Total kinetic energy, translational (peculiar) and rotational.
+    pub fn kinetic_energy(&self) -> f64 {
+        let g = &self.grains;
+        (0..self.len())
+            .map(|i| {
+                let v = self.velocity[i];
+                0.5 * g.mass[i] * (v[0] * v[0] + v[1] * v[1])
+                    + 0.5 * g.inertia[i] * self.angular_velocity[i] * self.angular_velocity[i]
+            })
+            .sum()
+    }
+
+    /// Total momentum of the peculiar velocities.
+    pub fn momentum(&self) -> [f64; 2] {
+        let mut p = [0.0; 2];
+        for (v, m) in self.velocity.iter().zip(&self.grains.mass) {
+            p[0] += m * v[0];
+            p[1] += m * v[1];
+        }
+        p
+    }
+
+    /// Are all state variables finite?
+    pub fn is_finite(&self) -> bool {
+        self.cell.lengths.iter().all(|x| x.is_finite() && *x > 0.0)
+            && self.strain_rate.iter().all(|x| x.is_finite())
+            && self.position.iter().flatten().all(|x| x.is_finite())
+            && self.velocity.iter().flatten().all(|x| x.is_finite())
+            && self.rotation.iter().all(|x| x.is_finite())
+            && self.angular_velocity.iter().all(|x| x.is_finite())
+            && self.contacts.iter().all(|c| {
+                c.history.tangential_force.is_finite() && c.history.rolling_moment.is_finite()
+            })
+    }
+}

@@ -1,0 +1,565 @@
+//! The run driver: gas, aggregation, assembly, consolidation and unloading for one sample, with its
+//! files, checkpoints and progress (the protocols themselves live in [`crate::protocol`]).
+//!
+//! Layout of a run directory:
+//! - `config.toml`: the resolved configuration;
+//! - `states.csv`: one row per equilibrium state (columns in [`STATE_COLUMNS`]);
+//! - `states/state-NNN.json` (restartable snapshot) and `states/state-NNN.xyz` (extended XYZ) per state;
+//! - `aggregated.json` / `aggregated.xyz`: the single cluster at the end of aggregation;
+//! - `checkpoint.json`: what `--resume` continues from (rewritten atomically after every aggregation
+//!   chunk and every state). Every file is written atomically.
+//!
+//! A resumed run gives the same bits as an uninterrupted one: each stage and each aggregation chunk starts
+//! from the saved state alone.
+
+use crate::dynamics::DynamicEquilibrator;
+use crate::io::config::{Config, ConfigError};
+use crate::io::snapshot::{self, SnapshotData, SnapshotError};
+use crate::io::table::write_csv;
+use crate::model::{Load, Packing};
+use crate::protocol::aggregation::aggregate_chunk;
+use crate::protocol::{gas, plan, Equilibrator, Monitor, PlannedState, Progress, SolverError};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Columns of `states.csv`.
+pub const STATE_COLUMNS: [&str; 16] = [
+    "index",
+    "stage",
+    "p_star",
+    "pressure",
+    "solid_fraction",
+    "z",
+    "contacts",
+    "max_force_residual",
+    "max_moment_residual",
+    "max_stress_residual",
+    "force_scale",
+    "equilibrium",
+    "steps",
+    "sim_time",
+    "wall_s",
+    "cell_aspect",
+];
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Snapshot(#[from] SnapshotError),
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+    #[error(transparent)]
+    Gas(#[from] gas::GasError),
+    #[error("cannot create directory {path}: {source}")]
+    Directory {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error(
+        "{dir} already holds a run (checkpoint.json): pass --resume to continue it, or choose another --out"
+    )]
+    Exists { dir: String },
+    #[error(
+        "the config differs from the one {dir} was started with (key `{key}`); on resume only protocol.final_pressure and protocol.unload_to may change"
+    )]
+    ConfigMismatch { dir: String, key: String },
+    #[error(
+        "aggregation did not end in one cluster: {clusters} clusters after {time:.0} T0 \
+         (aggregation.max_time); the last state is kept in {checkpoint}"
+    )]
+    Aggregation {
+        clusters: usize,
+        time: f64,
+        checkpoint: String,
+    },
+    #[error("checkpoint {path}: {message}")]
+    Checkpoint { path: String, message: String },
+}
+
+/// One row of `states.csv`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StateRow {
+    pub index: usize,
+    pub stage: String,
+    pub p_star: f64,
+    pub pressure: f64,
+    pub solid_fraction: f64,
+    pub z: f64,
+    pub contacts: usize,
+    pub max_force_residual: f64,
+    pub max_moment_residual: f64,
+    pub max_stress_residual: f64,
+    pub force_scale: f64,
+    pub equilibrium: bool,
+    pub steps: u64,
+    pub sim_time: f64,
+    pub wall_s: f64,
+    pub cell_aspect: f64,
+}
+
+impl StateRow {
+    fn cells(&self) -> Vec<String> {
+        vec![
+            self.index.to_string(),
+            self.stage.clone(),
+            format!("{:.6}", self.p_star),
+            format!("{:.6e}", self.pressure),
+            format!("{:.6}", self.solid_fraction),
+            format!("{:.4}", self.z),
+            self.contacts.to_string(),
+            format!("{:.3e}", self.max_force_residual),
+            format!("{:.3e}", self.max_moment_residual),
+            format!("{:.3e}", self.max_stress_residual),
+            format!("{:.4}", self.force_scale),
+            self.equilibrium.to_string(),
+            self.steps.to_string(),
+            format!("{:.3}", self.sim_time),
+            format!("{:.3}", self.wall_s),
+            format!("{:.5}", self.cell_aspect),
+        ]
+    }
+}
+
+/// Where a sample stands.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase", tag = "phase")]
+pub enum Phase {
+    /// Aggregating; the packing is the gas at the end of the last chunk.
+    Aggregation,
+    /// `done` states of the plan are finished; the packing is the last of them (or the aggregate).
+    States { done: usize },
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Checkpoint {
+    format: String,
+    phase: Phase,
+    aggregation_steps: u64,
+    aggregation_wall_s: f64,
+    rows: Vec<StateRow>,
+    packing: SnapshotData,
+}
+
+/// What a finished sample reports.
+#[derive(Clone, Debug)]
+pub struct SampleSummary {
+    pub dir: PathBuf,
+    pub rows: Vec<StateRow>,
+    pub aggregation_wall_s: f64,
+    pub wall_s: f64,
+}
+
+/// Output options of a run.
+pub struct RunOptions {
+    pub resume: bool,
+    /// Print progress lines to stderr.
+    pub progress: bool,
+}
+
+/// Run every sample of the config into `out` (`out` itself for one sample, `out/sample-K` for more).
+pub fn run(
+    config: &Config,
+    out: &Path,
+    options: &RunOptions,
+) -> Result<Vec<SampleSummary>, RunError> {
+    let samples = config.sample.samples;
+    (0..samples)
+        .map(|k| {
+            let dir = if samples == 1 {
+                out.to_path_buf()
+            } else {
+                out.join(format!("sample-{k}"))
+            };
+            run_sample(config, k, &dir, options)
+        })
+        .collect()
+}
+
+fn create_dir(path: &Path) -> Result<(), RunError> {
+    std::fs::create_dir_all(path).map_err(|source| RunError::Directory {
+        path: path.display().to_string(),
+        source,
+    })
+}
+
+/// Run (or resume) sample `k` into `dir`.
+pub fn run_sample(
+    config: &Config,
+    k: usize,
+    dir: &Path,
+    options: &RunOptions,
+) -> Result<SampleSummary, RunError> {
+    let start = Instant::now();
+    create_dir(&dir.join("states"))?;
+    let checkpoint_path = dir.join("checkpoint.json");
+    let config_path = dir.join("config.toml");
+    let law = config.law.params();
+    let mut log = ConsoleMonitor::new(options.progress, config.sample.n);
+
+    let mut checkpoint = if checkpoint_path.exists() {
+        if !options.resume {
+            return Err(RunError::Exists {
+                dir: dir.display().to_string(),
+            });
+        }
+        let stored = Config::from_file(&config_path, &[])?;
+        let cp = read_checkpoint(&checkpoint_path)?;
+        check_resumable(&stored, config, &cp, dir)?;
+        if stored != *config {
+            snapshot::write_atomic(&config_path, config.to_toml().as_bytes())?;
+        }
+        log.line(&format!("resuming {} from {:?}", dir.display(), cp.phase));
+        cp
+    } else {
+        snapshot::write_atomic(&config_path, config.to_toml().as_bytes())?;
+        let mut rng = rand_pcg::Pcg64::new(config.sample.seed as u128, k as u128);
+        let v0 = config.gas.v0_over_vstar * gas::escape_velocity(&law);
+        let packing = gas::granular_gas(
+            config.sample.n,
+            config.gas.solid_fraction,
+            v0,
+            law.range(),
+            &mut rng,
+        )?;
+        snapshot::save_xyz(&dir.join("gas.xyz"), &packing, &[])?;
+        Checkpoint {
+            format: "cohpack-checkpoint".into(),
+            phase: Phase::Aggregation,
+            aggregation_steps: 0,
+            aggregation_wall_s: 0.0,
+            rows: Vec::new(),
+            packing: SnapshotData::from_packing(&packing),
+        }
+    };
+    let origin = checkpoint_path.display().to_string();
+    let mut packing = checkpoint.packing.clone().into_packing(&origin)?;
+
+    // Aggregation.
+    if checkpoint.phase == Phase::Aggregation {
+        let a = &config.aggregation;
+        log.stage("aggregation".into(), None);
+        loop {
+            let t0 = Instant::now();
+            let outcome = aggregate_chunk(
+                &law,
+                &config.dynamics,
+                &mut packing,
+                a.checkpoint_interval,
+                a.check_interval,
+                0.0,
+                &mut log,
+            )
+            .map_err(SolverError::from)?;
+            checkpoint.aggregation_steps += outcome.steps;
+            checkpoint.aggregation_wall_s += t0.elapsed().as_secs_f64();
+            if outcome.clusters == 1 {
+                checkpoint.phase = Phase::States { done: 0 };
+                snapshot::save(&dir.join("aggregated.json"), &packing)?;
+                snapshot::save_xyz(&dir.join("aggregated.xyz"), &packing, &[])?;
+            }
+            checkpoint.packing = SnapshotData::from_packing(&packing);
+            write_checkpoint(&checkpoint_path, &checkpoint)?;
+            if outcome.clusters == 1 {
+                log.line(&format!(
+                    "aggregation done: one cluster at t = {:.1} T0, Phi = {:.4}, {:.1} s",
+                    packing.time,
+                    packing.solid_fraction(),
+                    checkpoint.aggregation_wall_s
+                ));
+                break;
+            }
+            if packing.time >= a.max_time {
+                return Err(RunError::Aggregation {
+                    clusters: outcome.clusters,
+                    time: packing.time,
+                    checkpoint: checkpoint_path.display().to_string(),
+                });
+            }
+        }
+    }
+
+    // Equilibrium states.
+    let p = &config.protocol;
+    let states: Vec<PlannedState> = plan(
+        p.assembly_pressure,
+        p.final_pressure,
+        p.steps_per_decade,
+        p.unload_to,
+    );
+    let Phase::States { done } = checkpoint.phase else {
+        unreachable!("aggregation has ended")
+    };
+    let mut equilibrator = DynamicEquilibrator {
+        law,
+        params: config.dynamics,
+        tolerance: config.equilibrium.tolerance,
+        check_interval: config.equilibrium.check_interval,
+        max_time: config.equilibrium.max_time,
+    };
+    for (index, planned) in states.iter().enumerate().skip(done) {
+        log.stage(
+            format!("{} {}/{}", planned.stage.name(), index + 1, states.len()),
+            Some(planned.pressure),
+        );
+        let t0 = Instant::now();
+        let report = equilibrator.equilibrate(
+            &mut packing,
+            Load::Isotropic {
+                pressure: planned.pressure,
+            },
+            &mut log,
+        )?;
+        let row = StateRow {
+            index,
+            stage: planned.stage.name().to_string(),
+            p_star: planned.pressure,
+            pressure: report.pressure,
+            solid_fraction: packing.solid_fraction(),
+            z: 2.0 * report.contacts as f64 / packing.len() as f64,
+            contacts: report.contacts,
+            max_force_residual: report.residuals.max_force,
+            max_moment_residual: report.residuals.max_moment,
+            max_stress_residual: report.residuals.max_stress,
+            force_scale: report.residuals.force_scale,
+            equilibrium: report.equilibrium,
+            steps: report.steps,
+            sim_time: report.simulated_time,
+            wall_s: t0.elapsed().as_secs_f64(),
+            cell_aspect: packing.cell.lengths[0] / packing.cell.lengths[1],
+        };
+        log.line(&format!(
+            "{} P* = {:.4}: Phi = {:.4}, z = {:.3}, residual {:.2e} F1, {}, {:.1} T0, {:.1} s",
+            planned.stage.name(),
+            planned.pressure,
+            row.solid_fraction,
+            row.z,
+            report.residuals.relative(),
+            if row.equilibrium {
+                "equilibrium"
+            } else {
+                "NOT in equilibrium"
+            },
+            row.sim_time,
+            row.wall_s
+        ));
+        let comment = [
+            ("p_star", format!("{}", planned.pressure)),
+            ("stage", planned.stage.name().to_string()),
+        ];
+        snapshot::save(&dir.join(format!("states/state-{index:03}.json")), &packing)?;
+        snapshot::save_xyz(
+            &dir.join(format!("states/state-{index:03}.xyz")),
+            &packing,
+            &comment,
+        )?;
+        checkpoint.rows.push(row);
+        write_states(dir, &checkpoint.rows)?;
+        checkpoint.phase = Phase::States { done: index + 1 };
+        checkpoint.packing = SnapshotData::from_packing(&packing);
+        write_checkpoint(&checkpoint_path, &checkpoint)?;
+        log.state_done();
+    }
+    write_states(dir, &checkpoint.rows)?;
+    Ok(SampleSummary {
+        dir: dir.to_path_buf(),
+        rows: checkpoint.rows,
+        aggregation_wall_s: checkpoint.aggregation_wall_s,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+fn write_states(dir: &Path, rows: &[StateRow]) -> Result<(), RunError> {
+    let cells: Vec<Vec<String>> = rows.iter().map(StateRow::cells).collect();
+    Ok(write_csv(&dir.join("states.csv"), &STATE_COLUMNS, &cells)?)
+}
+
+fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<(), RunError> {
+    let json = serde_json::to_vec(cp).expect("checkpoint serialises");
+    Ok(snapshot::write_atomic(path, &json)?)
+}
+
+fn read_checkpoint(path: &Path) -> Result<Checkpoint, RunError> {
+    let bad = |message: String| RunError::Checkpoint {
+        path: path.display().to_string(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
+    let cp: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| bad(e.to_string()))?;
+    if cp.format != "cohpack-checkpoint" {
+        return Err(bad(format!(
+            "format `{}` (expected `cohpack-checkpoint`)",
+            cp.format
+        )));
+    }
+    Ok(cp)
+}
+
+/// A run may be resumed with a config that differs from the stored one only in the end of its loading
+/// programme (`protocol.final_pressure`, `protocol.unload_to`), and only while the states already done are
+/// the first states of the new plan: that extends a ramp, or adds an unloading ramp, to a finished run.
+fn check_resumable(
+    stored: &Config,
+    config: &Config,
+    cp: &Checkpoint,
+    dir: &Path,
+) -> Result<(), RunError> {
+    let mut comparable = config.clone();
+    comparable.protocol.final_pressure = stored.protocol.final_pressure;
+    comparable.protocol.unload_to = stored.protocol.unload_to;
+    let mismatch = |key: String| RunError::ConfigMismatch {
+        dir: dir.display().to_string(),
+        key,
+    };
+    if let Some(key) = first_difference(stored, &comparable) {
+        return Err(mismatch(key));
+    }
+    let p = &config.protocol;
+    let new_plan = plan(
+        p.assembly_pressure,
+        p.final_pressure,
+        p.steps_per_decade,
+        p.unload_to,
+    );
+    let prefix_holds = cp.rows.len() <= new_plan.len()
+        && cp.rows.iter().zip(&new_plan).all(|(row, planned)| {
+            row.stage == planned.stage.name() && row.p_star == planned.pressure
+        });
+    if !prefix_holds {
+        let key = if stored.protocol.final_pressure != config.protocol.final_pressure {
+            "protocol.final_pressure"
+        } else {
+            "protocol.unload_to"
+        };
+        return Err(mismatch(format!(
+            "{key}: the states already done are not the start of the new plan"
+        )));
+    }
+    Ok(())
+}
+
+/// The first key (as `section.key`) whose value differs between two configs.
+fn first_difference(a: &Config, b: &Config) -> Option<String> {
+    let (ta, tb): (toml::Table, toml::Table) = (
+        toml::Table::try_from(a).expect("config serialises"),
+        toml::Table::try_from(b).expect("config serialises"),
+    );
+    for (section, va) in &ta {
+        let vb = tb.get(section);
+        match (va, vb) {
+            (toml::Value::Table(sa), Some(toml::Value::Table(sb))) => {
+                for (key, x) in sa {
+                    if sb.get(key) != Some(x) {
+                        return Some(format!("{section}.{key}"));
+                    }
+                }
+                for key in sb.keys() {
+                    if !sa.contains_key(key) {
+                        return Some(format!("{section}.{key}"));
+                    }
+                }
+            }
+            _ if Some(va) != vb => return Some(section.clone()),
+            _ => {}
+        }
+    }
+    None
+}
+
+/// Progress lines on stderr: stage, P*, simulated time, residual, rate, ETA, at most every 2 s.
+struct ConsoleMonitor {
+    enabled: bool,
+    n: usize,
+    stage: String,
+    pressure: Option<f64>,
+    stage_start: Instant,
+    last: Instant,
+    run_start: Instant,
+    states_done: usize,
+    states_wall: f64,
+}
+
+impl ConsoleMonitor {
+    fn new(enabled: bool, n: usize) -> Self {
+        let now = Instant::now();
+        ConsoleMonitor {
+            enabled,
+            n,
+            stage: String::new(),
+            pressure: None,
+            stage_start: now,
+            last: now,
+            run_start: now,
+            states_done: 0,
+            states_wall: 0.0,
+        }
+    }
+
+    fn line(&self, text: &str) {
+        if self.enabled {
+            eprintln!("[{:>7.1} s] {text}", self.run_start.elapsed().as_secs_f64());
+        }
+    }
+
+    fn stage(&mut self, stage: String, pressure: Option<f64>) {
+        self.stage = stage;
+        self.pressure = pressure;
+        self.stage_start = Instant::now();
+    }
+
+    fn state_done(&mut self) {
+        self.states_done += 1;
+        self.states_wall += self.stage_start.elapsed().as_secs_f64();
+    }
+}
+
+impl Monitor for ConsoleMonitor {
+    fn update(&mut self, p: &Progress) {
+        if !self.enabled || self.last.elapsed().as_secs_f64() < 2.0 {
+            return;
+        }
+        self.last = Instant::now();
+        let wall = self.stage_start.elapsed().as_secs_f64().max(1e-9);
+        let rate = p.particle_steps as f64 / wall;
+        let mut text = format!("{}", self.stage);
+        if let Some(pr) = self.pressure {
+            text += &format!(" P* = {pr:.4}");
+        }
+        text += &format!(
+            ": t = {:.1} T0, {:.3e} steps/s ({:.2e} particle-steps/s at N = {})",
+            p.time,
+            p.steps as f64 / wall,
+            rate,
+            self.n
+        );
+        if let Some(c) = p.clusters {
+            text += &format!(", {c} clusters");
+        }
+        if p.relative_residual.is_finite() {
+            text += &format!(", residual {:.2e} F1", p.relative_residual);
+        }
+        if self.states_done > 0 {
+            if let Some((_, total)) = self
+                .stage
+                .rsplit_once(' ')
+                .and_then(|(_, f)| f.split_once('/'))
+            {
+                if let Ok(total) = total.parse::<usize>() {
+                    let mean = self.states_wall / self.states_done as f64;
+                    let left =
+                        total.saturating_sub(self.states_done) as f64 * mean - wall.min(mean);
+                    text += &format!(", ETA {:.0} s", left.max(0.0));
+                }
+            }
+        }
+        self.line(&text);
+    }
+}
+
+/// Load the packing of a run directory's state `index`.
+pub fn load_state(dir: &Path, index: usize) -> Result<Packing, SnapshotError> {
+    snapshot::load(&dir.join(format!("states/state-{index:03}.json")))
+}
