@@ -1,1 +1,67 @@
-fn main() {}
+//! Throughput of one dynamics step (force loop, integration, barostat) on equilibrated packings, in
+//! particle-steps per second (criterion's "elements/s").
+//!
+//! Packings: the N = 1400 states at P* = 0.01 and P* = 1 of `configs/fig3-rr.toml` and
+//! `configs/fig3-norr.toml` (stored in `benches/data/`, made by `cohpack run`), and the same tiled 2 x 2
+//! for N = 5600 (a periodic equilibrium tiled is still an equilibrium). Variants: the full model, rolling
+//! resistance off, adhesion off, and a fixed cell: what a scene saves by not having a piece of physics.
+//!
+//! Run: `cargo bench --bench dynamics_step` (one core: the step is sequential).
+
+use cohpack::dynamics::{DynamicsParams, Integrator};
+use cohpack::io::snapshot;
+use cohpack::model::{LawParams, Load, Packing};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::path::Path;
+
+const STEPS: u64 = 20;
+
+fn load(name: &str) -> Packing {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("benches/data")
+        .join(name);
+    snapshot::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn bench_steps(c: &mut Criterion) {
+    let mut group = c.benchmark_group("dynamics_step");
+    group.sample_size(20);
+    let cases = [
+        ("rr", "p0.01", 0.01),
+        ("rr", "p1", 1.0),
+        ("norr", "p0.01", 0.01),
+        ("norr", "p1", 1.0),
+    ];
+    for (series, state, pressure) in cases {
+        let base = load(&format!("{series}-{state}.json"));
+        for tiles in [1usize, 2] {
+            let packing = base.tiled(tiles, tiles);
+            let n = packing.len();
+            let mut variants: Vec<(&str, LawParams, Load)> = Vec::new();
+            let load = Load::Isotropic { pressure };
+            if series == "rr" {
+                variants.push(("full", LawParams::paper(0.005), load));
+                variants.push(("rolling-off", LawParams::paper(0.0), load));
+                let mut no_adhesion = LawParams::paper(0.005);
+                no_adhesion.adhesion_force = 0.0;
+                variants.push(("adhesion-off", no_adhesion, load));
+                variants.push(("fixed-cell", LawParams::paper(0.005), Load::FixedCell));
+            } else {
+                variants.push(("rolling-off", LawParams::paper(0.0), load));
+            }
+            for (variant, law, load) in variants {
+                let mut p = packing.clone();
+                let mut it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
+                group.throughput(Throughput::Elements(n as u64 * STEPS));
+                let id = BenchmarkId::new(format!("{series}/{state}/{variant}"), n);
+                group.bench_function(id, |b| {
+                    b.iter(|| it.run(&mut p, &load, 0.2, STEPS).unwrap());
+                });
+            }
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_steps);
+criterion_main!(benches);

@@ -480,6 +480,8 @@ struct ConsoleMonitor {
     run_start: Instant,
     states_done: usize,
     states_wall: f64,
+    previous_steps: u64,
+    recent_steps: u64,
 }
 
 impl ConsoleMonitor {
@@ -495,6 +497,8 @@ impl ConsoleMonitor {
             run_start: now,
             states_done: 0,
             states_wall: 0.0,
+            previous_steps: 0,
+            recent_steps: 0,
         }
     }
 
@@ -518,21 +522,30 @@ impl ConsoleMonitor {
 
 impl Monitor for ConsoleMonitor {
     fn update(&mut self, p: &Progress) {
-        if !self.enabled || self.last.elapsed().as_secs_f64() < 2.0 {
+        // Steps since the last update (a new solver call starts counting from zero again).
+        self.recent_steps += if p.steps >= self.previous_steps {
+            p.steps - self.previous_steps
+        } else {
+            p.steps
+        };
+        self.previous_steps = p.steps;
+        let interval = self.last.elapsed().as_secs_f64();
+        if !self.enabled || interval < 2.0 {
             return;
         }
         self.last = Instant::now();
         let wall = self.stage_start.elapsed().as_secs_f64().max(1e-9);
-        let rate = p.particle_steps as f64 / wall;
-        let mut text = format!("{}", self.stage);
+        let steps_per_s = self.recent_steps as f64 / interval;
+        self.recent_steps = 0;
+        let mut text = self.stage.clone();
         if let Some(pr) = self.pressure {
             text += &format!(" P* = {pr:.4}");
         }
         text += &format!(
             ": t = {:.1} T0, {:.3e} steps/s ({:.2e} particle-steps/s at N = {})",
             p.time,
-            p.steps as f64 / wall,
-            rate,
+            steps_per_s,
+            steps_per_s * self.n as f64,
             self.n
         );
         if let Some(c) = p.clusters {

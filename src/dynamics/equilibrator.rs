@@ -39,7 +39,6 @@ impl Equilibrator for DynamicEquilibrator {
                 steps: it.steps,
                 relative_residual: residuals.relative(),
                 clusters: None,
-                particle_steps: it.steps * packing.len() as u64,
             });
         }
         it.store_history(packing);

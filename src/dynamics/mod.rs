@@ -231,10 +231,9 @@ impl Integrator {
             if BAROSTAT {
                 let sigma = stress_tensor(p, &self.forces);
                 let area = p.cell.area();
-                for k in 0..2 {
+                for (k, (&diag, &target)) in [sigma[0], sigma[3]].iter().zip(&target).enumerate() {
                     let l = p.cell.lengths[k];
-                    let diag = if k == 0 { sigma[0] } else { sigma[3] };
-                    self.cell_acceleration[k] = (diag - target[k]) * area / (cell_mass * l * l)
+                    self.cell_acceleration[k] = (diag - target) * area / (cell_mass * l * l)
                         - cell_damping * p.strain_rate[k];
                     p.strain_rate[k] =
                         (p.strain_rate[k] + half * self.cell_acceleration[k]).clamp(-cap, cap);

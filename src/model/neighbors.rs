@@ -247,8 +247,7 @@ pub fn candidate_pairs(
         fill[b] += 1;
     }
     let mut neighbours: Vec<usize> = Vec::with_capacity(64);
-    for i in 0..n {
-        let b = disk_bin[i];
+    for (i, &b) in disk_bin.iter().enumerate() {
         let (bx, by) = ((b % bins[0]) as isize, (b / bins[0]) as isize);
         neighbours.clear();
         for dy in -1..=1isize {

@@ -108,6 +108,70 @@ impl Packing {
         p
     }
 
+    /// The periodic packing repeated `nx` by `ny` times: the same state (forces, equilibrium, contact
+    /// history) in a cell `nx L1` by `ny L2`. Contacts across the original cell's boundary join the
+    /// neighbouring copy; a contact whose disks swap order gets `Gamma -> -Gamma` (the frame flips, `F_T`
+    /// keeps its value).
+    pub fn tiled(&self, nx: usize, ny: usize) -> Packing {
+        let n = self.len();
+        let tiles = nx * ny;
+        let tile = |a: usize, b: usize| b * nx + a;
+        let mut out = Packing {
+            cell: Cell {
+                lengths: [
+                    self.cell.lengths[0] * nx as f64,
+                    self.cell.lengths[1] * ny as f64,
+                ],
+            },
+            grains: Grains::from_radii(self.grains.radius.repeat(tiles)),
+            position: Vec::with_capacity(n * tiles),
+            rotation: self.rotation.repeat(tiles),
+            velocity: self.velocity.repeat(tiles),
+            angular_velocity: self.angular_velocity.repeat(tiles),
+            strain_rate: self.strain_rate,
+            contacts: Vec::with_capacity(self.contacts.len() * tiles),
+            time: self.time,
+        };
+        for b in 0..ny {
+            for a in 0..nx {
+                for s in &self.position {
+                    let s = [wrap_unit(s[0]), wrap_unit(s[1])];
+                    out.position
+                        .push([(s[0] + a as f64) / nx as f64, (s[1] + b as f64) / ny as f64]);
+                }
+            }
+        }
+        for b in 0..ny {
+            for a in 0..nx {
+                for c in &self.contacts {
+                    let (si, sj) = (self.position[c.i as usize], self.position[c.j as usize]);
+                    let (si, sj) = (
+                        [wrap_unit(si[0]), wrap_unit(si[1])],
+                        [wrap_unit(sj[0]), wrap_unit(sj[1])],
+                    );
+                    let image = [
+                        -(sj[0] - si[0]).round() as isize,
+                        -(sj[1] - si[1]).round() as isize,
+                    ];
+                    let aj = (a as isize + image[0]).rem_euclid(nx as isize) as usize;
+                    let bj = (b as isize + image[1]).rem_euclid(ny as isize) as usize;
+                    let i = (tile(a, b) * n) as u32 + c.i;
+                    let j = (tile(aj, bj) * n) as u32 + c.j;
+                    let mut history = c.history;
+                    let (i, j) = if i < j {
+                        (i, j)
+                    } else {
+                        history.rolling_moment = -history.rolling_moment;
+                        (j, i)
+                    };
+                    out.contacts.push(Contact { i, j, history });
+                }
+            }
+        }
+        out.contacts.sort_by_key(|c| (c.i, c.j));
+        out
+    }
+
     /// Are all state variables finite?
     pub fn is_finite(&self) -> bool {
         self.cell.lengths.iter().all(|x| x.is_finite() && *x > 0.0)

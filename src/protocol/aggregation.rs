@@ -43,7 +43,6 @@ pub fn aggregate_chunk(
             steps: it.steps,
             relative_residual: f64::NAN,
             clusters: Some(clusters),
-            particle_steps: it.steps * packing.len() as u64,
         });
     }
     it.store_history(packing);

@@ -35,8 +35,6 @@ pub struct Progress {
     pub relative_residual: f64,
     /// Number of clusters (aggregation only).
     pub clusters: Option<usize>,
-    /// Particle-steps so far in this stage.
-    pub particle_steps: u64,
 }
 
 /// Receives progress from solvers; drivers decide how to show it.

@@ -1,0 +1,221 @@
+//! The dynamics on small scenes with known answers: conservation laws, sticking and bouncing collisions,
+//! two disks settling at the rest gap, a triangular crystal under pressure, aggregation to one cluster.
+
+use approx::assert_relative_eq;
+use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
+use cohpack::model::law::{normal_potential, LawParams};
+use cohpack::model::{Cell, Grains, Load, Packing};
+use cohpack::protocol::aggregation::aggregate_chunk;
+use cohpack::protocol::{gas, Equilibrator, Silent};
+
+fn gas_packing(n: usize, law: &LawParams, seed: u64, v0_over_vstar: f64) -> Packing {
+    let mut rng = rand_pcg::Pcg64::new(seed as u128, 0);
+    let v0 = v0_over_vstar * gas::escape_velocity(law);
+    gas::granular_gas(n, 0.36, v0, law.range(), &mut rng).unwrap()
+}
+
+/// Total energy: kinetic plus the normal potential of every interacting pair plus the spring energies.
+fn total_energy(p: &Packing, it: &Integrator) -> f64 {
+    let law = &it.law;
+    let mut e = p.kinetic_energy();
+    for (k, pair) in it.list.pairs.iter().enumerate() {
+        let (i, j) = (pair[0] as usize, pair[1] as usize);
+        let sh = it.list.shift[k];
+        let (si, sj) = (p.position[i], p.position[j]);
+        let l = p
+            .cell
+            .to_real([sj[0] - si[0] + sh[0], sj[1] - si[1] + sh[1]]);
+        let gap = (l[0] * l[0] + l[1] * l[1]).sqrt() - p.grains.radius[i] - p.grains.radius[j];
+        e += normal_potential(law, gap);
+        e += it.list.tangential_force[k].powi(2) / (2.0 * law.tangential_stiffness);
+    }
+    e
+}
+
+#[test]
+fn momentum_is_conserved_in_a_colliding_gas() {
+    let law = LawParams::paper(0.005);
+    let mut p = gas_packing(200, &law, 3, 3.0);
+    let mut it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
+    let scale: f64 = p
+        .grains
+        .mass
+        .iter()
+        .zip(&p.velocity)
+        .map(|(m, v)| m * v[0].abs())
+        .sum();
+    it.run(&mut p, &Load::FixedCell, 0.0, 20_000).unwrap();
+    assert!(it.forces.contacts > 0, "the gas must have collided");
+    let mom = p.momentum();
+    assert!(
+        mom[0].abs().max(mom[1].abs()) < 1e-10 * scale,
+        "momentum {mom:?} against {scale}"
+    );
+}
+
+#[test]
+fn energy_drift_is_bounded_without_damping_and_friction() {
+    let mut law = LawParams::paper(0.0);
+    law.damping_ratio = 0.0;
+    law.friction = 0.0;
+    let mut p = gas_packing(150, &law, 5, 3.0);
+    let mut it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
+    let e0 = total_energy(&p, &it);
+    let mut worst: f64 = 0.0;
+    let mut collisions = 0;
+    for _ in 0..200 {
+        it.run(&mut p, &Load::FixedCell, 0.0, 1000).unwrap();
+        worst = worst.max((total_energy(&p, &it) - e0).abs());
+        collisions += it.forces.contacts;
+    }
+    assert!(collisions > 10, "the gas must collide ({collisions})");
+    assert!(
+        worst < 1e-3 * e0.abs(),
+        "energy drift {worst:.3e} of {e0:.3e}"
+    );
+}
+
+/// Two equal disks approaching head on at relative speed `speed`; returns their gap after a while.
+fn collide(speed: f64) -> f64 {
+    let law = LawParams::paper(0.005);
+    let grains = Grains::from_radii(vec![0.5, 0.5]);
+    let cell = Cell::square(10.0);
+    let mut p = Packing::at_rest(cell, grains, vec![[0.4, 0.5], [0.4 + 1.02 / 10.0, 0.5]]);
+    p.velocity[0] = [0.5 * speed, 0.0];
+    p.velocity[1] = [-0.5 * speed, 0.0];
+    let mut it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
+    let steps = ((0.3 / speed + 10.0) / it.dt) as u64;
+    it.run(&mut p, &Load::FixedCell, 0.0, steps).unwrap();
+    let l = p.cell.branch(p.position[0], p.position[1]);
+    (l[0] * l[0] + l[1] * l[1]).sqrt() - 1.0
+}
+
+#[test]
+fn a_slow_collision_sticks_and_a_fast_one_bounces() {
+    let vstar = gas::escape_velocity(&LawParams::paper(0.005));
+    let slow = collide(0.3 * vstar);
+    assert!(slow < 1e-3, "slow collision must stay bonded, gap {slow}");
+    let fast = collide(20.0 * vstar);
+    assert!(fast > 1e-3, "fast collision must bounce apart, gap {fast}");
+}
+
+#[test]
+fn two_disks_settle_at_the_rest_gap() {
+    let law = LawParams::paper(0.005);
+    let grains = Grains::from_radii(vec![0.5, 0.3]);
+    let cell = Cell::square(10.0);
+    let mut p = Packing::at_rest(
+        cell,
+        grains,
+        vec![[0.4, 0.5], [0.4 + (0.8 + 2e-4) / 10.0, 0.5]],
+    );
+    let mut eq = DynamicEquilibrator {
+        law,
+        params: DynamicsParams::default(),
+        tolerance: 1e-6,
+        check_interval: 100,
+        max_time: 200.0,
+    };
+    let report = eq
+        .equilibrate(&mut p, Load::FixedCell, &mut Silent)
+        .unwrap();
+    assert!(report.equilibrium, "{report:?}");
+    let l = p.cell.branch(p.position[0], p.position[1]);
+    let gap = (l[0] * l[0] + l[1] * l[1]).sqrt() - 0.8;
+    assert_relative_eq!(gap, law.rest_gap(), max_relative = 1e-3);
+    assert_eq!(p.contacts.len(), 1);
+}
+
+#[test]
+fn a_triangular_crystal_under_pressure_reaches_the_analytic_strain() {
+    // Equal disks (d = a) on a triangular lattice: P = sqrt(3) F_N / d, F_N = K_N (-h) - F0, d = a + h.
+    let law = LawParams::paper(0.005);
+    let (nx, ny) = (8usize, 8usize);
+    let d_initial = 1.0 - 1e-5;
+    let mut position = Vec::new();
+    for row in 0..ny {
+        for col in 0..nx {
+            let x = (col as f64 + 0.5 * (row % 2) as f64) / nx as f64;
+            let y = (row as f64 + 0.5) / ny as f64;
+            position.push([x, y]);
+        }
+    }
+    let cell = Cell {
+        lengths: [
+            nx as f64 * d_initial,
+            ny as f64 * d_initial * 3f64.sqrt() / 2.0,
+        ],
+    };
+    let grains = Grains::from_radii(vec![0.5; nx * ny]);
+    let mut p = Packing::at_rest(cell, grains, position);
+    let pressure = 2.0;
+    let mut eq = DynamicEquilibrator {
+        law,
+        params: DynamicsParams::default(),
+        tolerance: 1e-6,
+        check_interval: 200,
+        max_time: 500.0,
+    };
+    let report = eq
+        .equilibrate(&mut p, Load::Isotropic { pressure }, &mut Silent)
+        .unwrap();
+    assert!(report.equilibrium, "{report:?}");
+    // Solve the analytic spacing: F_N = P d / sqrt(3), -h = (F_N + F0) / K_N, d = 1 + h.
+    let mut d = 1.0;
+    for _ in 0..50 {
+        let fn_ = pressure * d / 3f64.sqrt();
+        d = 1.0 - (fn_ + 1.0) / law.normal_stiffness;
+    }
+    assert_relative_eq!(p.cell.lengths[0] / nx as f64, d, max_relative = 1e-7);
+    assert_relative_eq!(
+        p.cell.lengths[1] / (ny as f64 * 3f64.sqrt() / 2.0),
+        d,
+        max_relative = 1e-7
+    );
+    assert_eq!(p.contacts.len(), 3 * nx * ny);
+    assert_relative_eq!(report.pressure, pressure, max_relative = 1e-5);
+}
+
+#[test]
+fn aggregation_ends_with_one_cluster() {
+    let law = LawParams::paper(0.005);
+    let mut p = gas_packing(60, &law, 11, 1.0);
+    let params = DynamicsParams::default();
+    let mut clusters = usize::MAX;
+    for _ in 0..40 {
+        clusters = aggregate_chunk(&law, &params, &mut p, 50.0, 1.0, 0.0, &mut Silent)
+            .unwrap()
+            .clusters;
+        if clusters == 1 {
+            break;
+        }
+    }
+    assert_eq!(clusters, 1, "still {clusters} clusters at t = {}", p.time);
+    // Every disk is bonded to the cluster: the number of bonds is at least N - 1.
+    assert!(p.contacts.len() >= 59, "{} contacts", p.contacts.len());
+}
+
+#[test]
+fn a_time_step_past_the_stability_limit_is_detected() {
+    let law = LawParams::paper(0.005);
+    let mut p = gas_packing(100, &law, 2, 1.0);
+    let params = DynamicsParams {
+        time_step_factor: 5.0,
+        ..Default::default()
+    };
+    let mut eq = DynamicEquilibrator {
+        law,
+        params,
+        tolerance: 1e-4,
+        check_interval: 100,
+        max_time: 200.0,
+    };
+    let err = eq
+        .equilibrate(&mut p, Load::Isotropic { pressure: 1.0 }, &mut Silent)
+        .expect_err("must blow up");
+    let text = err.to_string();
+    assert!(
+        text.contains("blew up") && text.contains("time_step_factor"),
+        "{text}"
+    );
+}

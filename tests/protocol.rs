@@ -1,0 +1,128 @@
+//! Whole protocols on small N: the run driver end to end, determinism across thread counts, resume.
+
+use cohpack::io::config::Config;
+use cohpack::io::table::read_csv;
+use cohpack::protocol::{plan, ramp, Stage};
+use cohpack::run::{run, run_sample, RunOptions, STATE_COLUMNS};
+use std::path::Path;
+
+fn small_config(extra: &[&str]) -> Config {
+    let mut overrides: Vec<String> = [
+        "sample.n=80",
+        "sample.seed=4",
+        "protocol.final_pressure=0.0422",
+        "equilibrium.max_time=2000",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    overrides.extend(extra.iter().map(|s| s.to_string()));
+    Config::from_toml("", "small", &overrides).unwrap()
+}
+
+const QUIET: RunOptions = RunOptions {
+    resume: false,
+    progress: false,
+};
+
+fn files_equal(a: &Path, b: &Path) {
+    let (x, y) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+    assert!(x == y, "{} and {} differ", a.display(), b.display());
+}
+
+#[test]
+fn the_paper_ramp_has_26_states_from_0_01_to_13_3() {
+    let p = ramp(0.01, 13.3, 8.0);
+    assert_eq!(p.len(), 26);
+    assert!((p[25] - 13.335).abs() < 1e-3);
+    let states = plan(0.01, 13.3, 8.0, Some(0.01));
+    assert_eq!(states.len(), 26 + 25);
+    assert_eq!(states[0].stage, Stage::Assembly);
+    assert_eq!(states[26].stage, Stage::Unloading);
+    assert!((states[50].pressure - 0.01).abs() < 1e-12);
+}
+
+#[test]
+fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(&["protocol.unload_to=0.0178"]);
+    let summary = run(&config, dir.path(), &QUIET).unwrap().remove(0);
+    let rows = &summary.rows;
+    assert_eq!(rows.len(), 6 + 3);
+    for r in rows {
+        assert!(r.equilibrium, "state {} not in equilibrium: {r:?}", r.index);
+        assert!((r.pressure - r.p_star).abs() <= 1e-4 * r.force_scale);
+        assert!(r.max_force_residual < 1e-4 * r.force_scale);
+    }
+    // Consolidation compacts; unloading keeps Phi nearly constant.
+    assert!(rows[5].solid_fraction > rows[0].solid_fraction);
+    for r in &rows[6..] {
+        assert_eq!(r.stage, "unloading");
+        assert!(
+            (r.solid_fraction - rows[5].solid_fraction).abs() < 0.01,
+            "{r:?}"
+        );
+    }
+    // The files: the table with its columns, a snapshot and an XYZ per state.
+    let (header, table) = read_csv(&dir.path().join("states.csv")).unwrap();
+    assert_eq!(header, STATE_COLUMNS.to_vec());
+    assert_eq!(table.len(), rows.len());
+    for k in 0..rows.len() {
+        assert!(dir
+            .path()
+            .join(format!("states/state-{k:03}.json"))
+            .exists());
+        assert!(dir.path().join(format!("states/state-{k:03}.xyz")).exists());
+    }
+    // A second run into the same directory is refused, not overwritten.
+    let again = run(&config, dir.path(), &QUIET).unwrap_err().to_string();
+    assert!(again.contains("--resume"), "{again}");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_bits_with_one_and_two_threads() {
+    let config = small_config(&["protocol.final_pressure=0.0178"]);
+    let dirs = [tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap()];
+    for (threads, dir) in [1, 2].iter().zip(&dirs) {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(*threads)
+            .build()
+            .unwrap();
+        pool.install(|| run(&config, dir.path(), &QUIET).unwrap());
+    }
+    for k in 0..3 {
+        let name = format!("states/state-{k:03}.json");
+        files_equal(&dirs[0].path().join(&name), &dirs[1].path().join(&name));
+    }
+    files_equal(
+        &dirs[0].path().join("aggregated.json"),
+        &dirs[1].path().join("aggregated.json"),
+    );
+}
+
+#[test]
+fn a_resumed_run_gives_the_same_bits_as_an_uninterrupted_one() {
+    let full = tempfile::tempdir().unwrap();
+    let config = small_config(&[]);
+    run_sample(&config, 0, full.path(), &QUIET).unwrap();
+    // Stop after two states, then resume with the whole ramp.
+    let parts = tempfile::tempdir().unwrap();
+    let short = small_config(&["protocol.final_pressure=0.0133"]);
+    run_sample(&short, 0, parts.path(), &QUIET).unwrap();
+    let resume = RunOptions {
+        resume: true,
+        progress: false,
+    };
+    let resumed = run_sample(&config, 0, parts.path(), &resume).unwrap();
+    assert_eq!(resumed.rows.len(), 6);
+    for k in 0..6 {
+        let name = format!("states/state-{k:03}.json");
+        files_equal(&full.path().join(&name), &parts.path().join(&name));
+    }
+    // Changing the physics on resume is refused with the key named.
+    let other = small_config(&["law.mu=0.3"]);
+    let e = run_sample(&other, 0, parts.path(), &resume)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("law.mu"), "{e}");
+}
