@@ -3,7 +3,8 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use cohpack::io::config::Config;
-use cohpack::run::{run, RunOptions};
+use cohpack::io::report::{summarize, Reference};
+use cohpack::run::{run, RunOptions, RunRecord};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -36,6 +37,21 @@ enum Command {
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
+    },
+    /// Summarise finished runs: Markdown report (with reference values from a file) and the curves figure.
+    Summary {
+        /// Run directories (as written by `cohpack run`).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// The Markdown report to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Reference values (e.g. validation/paper.toml).
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// Label of each run (default: the directory name), in the order of the runs.
+        #[arg(long = "label")]
+        labels: Vec<String>,
     },
     /// Print a config (the built-in quick scenario, or CONFIG with --set applied) with every key.
     Config {
@@ -86,6 +102,34 @@ fn main() -> Result<()> {
                     s.wall_s
                 );
             }
+        }
+        Command::Summary {
+            runs,
+            out,
+            reference,
+            labels,
+        } => {
+            let mut records = Vec::new();
+            for (k, dir) in runs.iter().enumerate() {
+                let label = labels.get(k).cloned().unwrap_or_else(|| {
+                    dir.file_name().map_or(dir.display().to_string(), |n| {
+                        n.to_string_lossy().to_string()
+                    })
+                });
+                records.push((label, RunRecord::load(dir)?));
+            }
+            let reference = reference.map(|p| Reference::from_file(&p)).transpose()?;
+            let figure = out.with_extension("").with_file_name(format!(
+                "{}-curves",
+                out.file_stem()
+                    .map_or("report".into(), |s| s.to_string_lossy().to_string())
+            ));
+            if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+                std::fs::create_dir_all(parent)
+                    .with_context(|| format!("create {}", parent.display()))?;
+            }
+            let md = summarize(&records, reference.as_ref(), &out, &figure)?;
+            print!("{md}");
         }
         Command::Config { config, set } => {
             print!("{}", load_config(&config, &set)?.to_toml());

@@ -77,6 +77,10 @@ pub enum RunError {
     },
     #[error("checkpoint {path}: {message}")]
     Checkpoint { path: String, message: String },
+    #[error("{path}: {message}")]
+    Input { path: String, message: String },
+    #[error(transparent)]
+    Plot(#[from] crate::io::plot::PlotError),
 }
 
 /// One row of `states.csv`.
@@ -569,6 +573,26 @@ impl Monitor for ConsoleMonitor {
             }
         }
         self.line(&text);
+    }
+}
+
+/// What a run directory holds: its config, its states so far and the aggregation's wall time.
+#[derive(Clone, Debug)]
+pub struct RunRecord {
+    pub config: Config,
+    pub rows: Vec<StateRow>,
+    pub aggregation_wall_s: f64,
+}
+
+impl RunRecord {
+    pub fn load(dir: &Path) -> Result<Self, RunError> {
+        let config = Config::from_file(&dir.join("config.toml"), &[])?;
+        let cp = read_checkpoint(&dir.join("checkpoint.json"))?;
+        Ok(RunRecord {
+            config,
+            rows: cp.rows,
+            aggregation_wall_s: cp.aggregation_wall_s,
+        })
     }
 }
 

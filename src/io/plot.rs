@@ -1,0 +1,124 @@
+//! Plots (SVG and PNG, with a bundled font so PNG text renders on any machine).
+
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
+            .unwrap_or_else(|_| panic!("the bundled font assets/DejaVuSans.ttf is valid"));
+    });
+}
+
+/// A named series of points.
+pub struct Series {
+    pub label: String,
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A line chart with markers, the x axis logarithmic (pressures).
+pub struct Chart<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub series: &'a [Series],
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw {path}: {message}")]
+pub struct PlotError {
+    pub path: String,
+    pub message: String,
+}
+
+impl Chart<'_> {
+    /// Write `stem.svg` and `stem.png`.
+    pub fn save(&self, stem: &Path) -> Result<(), PlotError> {
+        register_font();
+        let svg = stem.with_extension("svg");
+        let png = stem.with_extension("png");
+        let err = |path: &Path, e: String| PlotError {
+            path: path.display().to_string(),
+            message: e,
+        };
+        {
+            let root = SVGBackend::new(&svg, (900, 600)).into_drawing_area();
+            self.draw(root).map_err(|e| err(&svg, e))?;
+        }
+        {
+            let root = BitMapBackend::new(&png, (900, 600)).into_drawing_area();
+            self.draw(root).map_err(|e| err(&png, e))?;
+        }
+        Ok(())
+    }
+
+    fn draw<B: DrawingBackend>(
+        &self,
+        root: DrawingArea<B, plotters::coord::Shift>,
+    ) -> Result<(), String> {
+        let e = |x: &dyn std::fmt::Display| x.to_string();
+        root.fill(&WHITE).map_err(|x| e(&x))?;
+        let points = self.series.iter().flat_map(|s| s.points.iter());
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for &(x, y) in points {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if !(x0.is_finite() && y0.is_finite()) {
+            return Err("no finite point to plot".into());
+        }
+        let pad = 0.05 * (y1 - y0).max(1e-9);
+        let (y0, y1) = (y0 - pad, y1 + pad);
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(self.title, ("sans-serif", 24))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(70);
+        let colors = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
+        let (x0, x1) = (x0 / 1.2, x1 * 1.2);
+        let mut chart = builder
+            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+            .map_err(|x| e(&x))?;
+        chart
+            .configure_mesh()
+            .x_desc(self.x_label)
+            .y_desc(self.y_label)
+            .label_style(("sans-serif", 16))
+            .draw()
+            .map_err(|x| e(&x))?;
+        for (k, s) in self.series.iter().enumerate() {
+            let c = colors[k % colors.len()];
+            chart
+                .draw_series(LineSeries::new(s.points.iter().cloned(), c.stroke_width(2)))
+                .map_err(|x| e(&x))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                });
+            chart
+                .draw_series(s.points.iter().map(|&p| Circle::new(p, 3, c.filled())))
+                .map_err(|x| e(&x))?;
+        }
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 16))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|x| e(&x))?;
+        root.present().map_err(|x| e(&x))?;
+        Ok(())
+    }
+}
