@@ -11,16 +11,22 @@
 use cohpack::dynamics::{DynamicsParams, Integrator};
 use cohpack::io::snapshot;
 use cohpack::model::{LawParams, Load, Packing};
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
 use std::path::Path;
 
-const STEPS: u64 = 20;
+const STEPS: u64 = 200;
 
-fn load(name: &str) -> Packing {
+fn load(name: &str) -> Option<Packing> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("benches/data")
         .join(name);
-    snapshot::load(&path).unwrap_or_else(|e| panic!("{e}"))
+    match snapshot::load(&path) {
+        Ok(p) => Some(p),
+        Err(e) => {
+            eprintln!("skipping {name}: {e}");
+            None
+        }
+    }
 }
 
 fn bench_steps(c: &mut Criterion) {
@@ -33,7 +39,9 @@ fn bench_steps(c: &mut Criterion) {
         ("norr", "p1", 1.0),
     ];
     for (series, state, pressure) in cases {
-        let base = load(&format!("{series}-{state}.json"));
+        let Some(base) = load(&format!("{series}-{state}.json")) else {
+            continue;
+        };
         for tiles in [1usize, 2] {
             let packing = base.tiled(tiles, tiles);
             let n = packing.len();
@@ -50,12 +58,21 @@ fn bench_steps(c: &mut Criterion) {
                 variants.push(("rolling-off", LawParams::paper(0.0), load));
             }
             for (variant, law, load) in variants {
-                let mut p = packing.clone();
-                let mut it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
                 group.throughput(Throughput::Elements(n as u64 * STEPS));
                 let id = BenchmarkId::new(format!("{series}/{state}/{variant}"), n);
+                // Every measured batch starts from the stored state, so a variant whose physics moves the
+                // state (adhesion off) is timed on the same scene as the others.
                 group.bench_function(id, |b| {
-                    b.iter(|| it.run(&mut p, &load, 0.2, STEPS).unwrap());
+                    b.iter_batched_ref(
+                        || {
+                            let mut p = packing.clone();
+                            let it =
+                                Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
+                            (p, it)
+                        },
+                        |(p, it)| it.run(p, &load, 0.2, STEPS).unwrap(),
+                        BatchSize::LargeInput,
+                    );
                 });
             }
         }

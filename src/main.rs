@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use cohpack::io::config::Config;
 use cohpack::io::report::{summarize, Reference};
-use cohpack::run::{run, RunOptions, RunRecord};
+use cohpack::run::{run, run_unloading, RunOptions, RunRecord, SampleSummary};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -38,6 +38,25 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Unload a saved state of a run: decrease P* step by step (the run's steps per decade) down to --to.
+    Unload {
+        /// The run directory holding the state.
+        run: PathBuf,
+        /// Index of the state to start from (the `index` column of states.csv).
+        #[arg(long)]
+        state: usize,
+        /// Last pressure P* of the unloading ramp.
+        #[arg(long)]
+        to: f64,
+        /// Output directory of the unloading run.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Continue an unloading run in --out.
+        #[arg(long)]
+        resume: bool,
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Summarise finished runs: Markdown report (with reference values from a file) and the curves figure.
     Summary {
         /// Run directories (as written by `cohpack run`).
@@ -68,6 +87,23 @@ fn load_config(config: &Option<PathBuf>, set: &[String]) -> Result<Config> {
     })
 }
 
+fn print_summary(summaries: &[SampleSummary]) {
+    for s in summaries {
+        let failed = s.rows.iter().filter(|r| !r.equilibrium).count();
+        let first = s.rows.first();
+        println!(
+            "{}: {} states ({} not in equilibrium), Phi after P* = {:.4}: {:.4}, aggregation {:.1} s, total {:.1} s",
+            s.dir.display(),
+            s.rows.len(),
+            failed,
+            first.map_or(f64::NAN, |r| r.p_star),
+            first.map_or(f64::NAN, |r| r.solid_fraction),
+            s.aggregation_wall_s,
+            s.wall_s
+        );
+    }
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
@@ -88,20 +124,34 @@ fn main() -> Result<()> {
                 },
             )
             .with_context(|| format!("run into {}", out.display()))?;
-            for s in &summaries {
-                let failed = s.rows.iter().filter(|r| !r.equilibrium).count();
-                let first = s.rows.first();
-                println!(
-                    "{}: {} states ({} not in equilibrium), Phi after P* = {:.4}: {:.4}, aggregation {:.1} s, total {:.1} s",
-                    s.dir.display(),
-                    s.rows.len(),
-                    failed,
-                    first.map_or(f64::NAN, |r| r.p_star),
-                    first.map_or(f64::NAN, |r| r.solid_fraction),
-                    s.aggregation_wall_s,
-                    s.wall_s
-                );
-            }
+            print_summary(&summaries);
+        }
+        Command::Unload {
+            run,
+            state,
+            to,
+            out,
+            resume,
+            quiet,
+        } => {
+            let s = run_unloading(
+                &run,
+                state,
+                to,
+                &out,
+                &RunOptions {
+                    resume,
+                    progress: !quiet,
+                },
+            )
+            .with_context(|| {
+                format!(
+                    "unload state {state} of {} into {}",
+                    run.display(),
+                    out.display()
+                )
+            })?;
+            print_summary(&[s]);
         }
         Command::Summary {
             runs,

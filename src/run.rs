@@ -146,6 +146,9 @@ struct Checkpoint {
     aggregation_wall_s: f64,
     rows: Vec<StateRow>,
     packing: SnapshotData,
+    /// The states to reach, when they are not the config's plan (an unloading run from a saved state).
+    #[serde(default)]
+    plan: Option<Vec<PlannedState>>,
 }
 
 /// What a finished sample reports.
@@ -237,6 +240,7 @@ pub fn run_sample(
             aggregation_wall_s: 0.0,
             rows: Vec::new(),
             packing: SnapshotData::from_packing(&packing),
+            plan: None,
         }
     };
     let origin = checkpoint_path.display().to_string();
@@ -288,12 +292,14 @@ pub fn run_sample(
 
     // Equilibrium states.
     let p = &config.protocol;
-    let states: Vec<PlannedState> = plan(
-        p.assembly_pressure,
-        p.final_pressure,
-        p.steps_per_decade,
-        p.unload_to,
-    );
+    let states: Vec<PlannedState> = checkpoint.plan.clone().unwrap_or_else(|| {
+        plan(
+            p.assembly_pressure,
+            p.final_pressure,
+            p.steps_per_decade,
+            p.unload_to,
+        )
+    });
     let Phase::States { done } = checkpoint.phase else {
         unreachable!("aggregation has ended")
     };
@@ -420,6 +426,13 @@ fn check_resumable(
     };
     if let Some(key) = first_difference(stored, &comparable) {
         return Err(mismatch(key));
+    }
+    if cp.plan.is_some() {
+        // A run with its own plan (unloading from a saved state) resumes with its config unchanged.
+        return match first_difference(stored, config) {
+            Some(key) => Err(mismatch(key)),
+            None => Ok(()),
+        };
     }
     let p = &config.protocol;
     let new_plan = plan(
@@ -574,6 +587,72 @@ impl Monitor for ConsoleMonitor {
         }
         self.line(&text);
     }
+}
+
+/// Start (or resume) an unloading ramp from state `state` of the run in `run_dir`, down to `to`, into
+/// `out` (same config; `protocol.steps_per_decade` sets the step).
+pub fn run_unloading(
+    run_dir: &Path,
+    state: usize,
+    to: f64,
+    out: &Path,
+    options: &RunOptions,
+) -> Result<SampleSummary, RunError> {
+    let record = RunRecord::load(run_dir)?;
+    let config = record.config;
+    if !out.join("checkpoint.json").exists() {
+        let row = record.rows.get(state).ok_or_else(|| RunError::Input {
+            path: run_dir.join("states.csv").display().to_string(),
+            message: format!(
+                "there is no state {state} (the run has {} states)",
+                record.rows.len()
+            ),
+        })?;
+        if !(to.is_finite() && to > 0.0 && to < row.p_star) {
+            return Err(RunError::Config(ConfigError::Value {
+                key: "--to".into(),
+                expected: format!("a pressure in (0, {}) (below the state's P*)", row.p_star),
+                got: to.to_string(),
+            }));
+        }
+        let packing = load_state(run_dir, state)?;
+        let states: Vec<PlannedState> =
+            crate::protocol::ramp(row.p_star, to, config.protocol.steps_per_decade)
+                .into_iter()
+                .skip(1)
+                .map(|pressure| PlannedState {
+                    stage: crate::protocol::Stage::Unloading,
+                    pressure,
+                })
+                .collect();
+        create_dir(&out.join("states"))?;
+        snapshot::write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
+        write_checkpoint(
+            &out.join("checkpoint.json"),
+            &Checkpoint {
+                format: "cohpack-checkpoint".into(),
+                phase: Phase::States { done: 0 },
+                aggregation_steps: 0,
+                aggregation_wall_s: 0.0,
+                rows: Vec::new(),
+                packing: SnapshotData::from_packing(&packing),
+                plan: Some(states),
+            },
+        )?;
+    } else if !options.resume {
+        return Err(RunError::Exists {
+            dir: out.display().to_string(),
+        });
+    }
+    run_sample(
+        &config,
+        0,
+        out,
+        &RunOptions {
+            resume: true,
+            progress: options.progress,
+        },
+    )
 }
 
 /// What a run directory holds: its config, its states so far and the aggregation's wall time.

@@ -159,3 +159,70 @@ fn the_binary_exits_non_zero_naming_the_key_and_leaves_no_output() {
     assert!(!status.status.success());
     assert!(String::from_utf8_lossy(&status.stderr).contains("/nonexistent/c.toml"));
 }
+
+#[test]
+fn a_summary_sets_runs_beside_the_reference_and_draws_the_curves() {
+    use cohpack::io::report::{summarize, Reference, ReferencePhi};
+    use cohpack::run::{RunRecord, StateRow};
+    let row = |index: usize, p: f64, phi: f64| StateRow {
+        index,
+        stage: if index == 0 {
+            "assembly"
+        } else {
+            "consolidation"
+        }
+        .into(),
+        p_star: p,
+        pressure: p,
+        solid_fraction: phi,
+        z: 3.0,
+        contacts: 10,
+        max_force_residual: 1e-5,
+        max_moment_residual: 1e-6,
+        max_stress_residual: 1e-7,
+        force_scale: 1.0,
+        equilibrium: index != 2,
+        steps: 100,
+        sim_time: 1.0,
+        wall_s: 2.0,
+        cell_aspect: 1.0,
+    };
+    let mut config = Config::default();
+    config.law.mu_r = 0.25;
+    let record = RunRecord {
+        config,
+        rows: vec![row(0, 0.01, 0.5), row(1, 0.02, 0.55), row(2, 0.04, 0.6)],
+        aggregation_wall_s: 5.0,
+    };
+    let reference = Reference {
+        source: "a test".into(),
+        assembly_solid_fraction: vec![ReferencePhi {
+            mu_r: 0.25,
+            phi: 0.49,
+            error: 0.01,
+        }],
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let md = summarize(
+        &[("run-a".to_string(), record)],
+        Some(&reference),
+        &dir.path().join("report.md"),
+        &dir.path().join("curves"),
+    )
+    .unwrap();
+    assert!(
+        md.contains("| run-a | 400 | 0.25 | 0.5000 | 0.490 ± 0.010 | +0.0100 (+1.0 σ)"),
+        "{md}"
+    );
+    assert!(md.contains("2 / 3"), "{md}");
+    assert!(md.contains("law.mu_r = 0.25"), "{md}");
+    assert!(md.contains("(not in eq.)"), "{md}");
+    for ext in ["svg", "png"] {
+        let size = std::fs::metadata(dir.path().join(format!("curves.{ext}")))
+            .unwrap()
+            .len();
+        assert!(size > 10_000, "curves.{ext} is {size} bytes");
+    }
+    let svg = std::fs::read_to_string(dir.path().join("curves.svg")).unwrap();
+    assert!(svg.contains("1 / Phi"), "axis label drawn");
+}

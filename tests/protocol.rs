@@ -3,7 +3,7 @@
 use cohpack::io::config::Config;
 use cohpack::io::table::read_csv;
 use cohpack::protocol::{plan, ramp, Stage};
-use cohpack::run::{run, run_sample, RunOptions, STATE_COLUMNS};
+use cohpack::run::{run, run_sample, run_unloading, RunOptions, STATE_COLUMNS};
 use std::path::Path;
 
 fn small_config(extra: &[&str]) -> Config {
@@ -77,6 +77,30 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
     // A second run into the same directory is refused, not overwritten.
     let again = run(&config, dir.path(), &QUIET).unwrap_err().to_string();
     assert!(again.contains("--resume"), "{again}");
+    // Unloading from any saved state: state 3 (P* = 0.0237) down to 0.01 keeps Phi nearly constant.
+    let unload = tempfile::tempdir().unwrap();
+    let u = run_unloading(dir.path(), 3, 0.01, unload.path(), &QUIET).unwrap();
+    assert_eq!(u.rows.len(), 3);
+    for r in &u.rows {
+        assert!(
+            r.equilibrium && r.stage == "unloading" && r.p_star < rows[3].p_star,
+            "{r:?}"
+        );
+        assert!(
+            (r.solid_fraction - rows[3].solid_fraction).abs() < 0.01,
+            "{r:?}"
+        );
+    }
+    let e = run_unloading(
+        dir.path(),
+        3,
+        0.5,
+        tempfile::tempdir().unwrap().path(),
+        &QUIET,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("--to"), "{e}");
 }
 
 #[test]

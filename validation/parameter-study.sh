@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # How much do the choices the paper leaves open move Phi after P* = 0.01?
-# Runs the assembly (gas -> aggregation -> P* = 0.01) of N disks for the default choices with three seeds
-# (the sample-to-sample scatter) and for each choice moved down and up with seed 1, then writes
+# Runs the assembly (gas -> aggregation -> P* = 0.01) of N disks, with and without rolling resistance, for the
+# default choices with three seeds (the sample-to-sample scatter) and for each choice moved with seed 1, then writes
 # validation/parameter-study.md (a table made by `cohpack summary`) and its figure.
 #
 # Usage: validation/parameter-study.sh [N] [WORK_DIR]     (defaults: N = 400, WORK_DIR = target/parameter-study)
@@ -27,15 +27,18 @@ variant() {
   runs+=("$work/$label")
   labels+=("$label")
 }
-for seed in 1 2 3; do variant "default-seed$seed" --set "sample.seed=$seed"; done
-variant zeta0.2 --set law.zeta=0.2
-variant zeta0.9 --set law.zeta=0.9
-variant v0-0.3 --set gas.v0_over_vstar=0.3
-variant v0-3 --set gas.v0_over_vstar=3
-variant cellmass0.001 --set dynamics.cell_mass=0.001
-variant cellmass0.1 --set dynamics.cell_mass=0.1
-variant drag0.05 --set dynamics.drag=0.05
-variant drag1 --set dynamics.drag=1
+for seed in 1 2 3; do variant "rr-seed$seed" --set "sample.seed=$seed"; done
+variant rr-zeta0.2 --set law.zeta=0.2
+variant rr-zeta0.9 --set law.zeta=0.9
+variant rr-v0-0.3 --set gas.v0_over_vstar=0.3
+variant rr-v0-3 --set gas.v0_over_vstar=3
+variant rr-cellmass0.001 --set dynamics.cell_mass=0.001
+variant rr-cellmass0.1 --set dynamics.cell_mass=0.1
+variant rr-drag0.05 --set dynamics.drag=0.05
+variant rr-drag1 --set dynamics.drag=1
+for seed in 1 2 3; do variant "norr-seed$seed" --set law.mu_r=0 --set "sample.seed=$seed"; done
+variant norr-zeta0.9 --set law.mu_r=0 --set law.zeta=0.9
+variant norr-v0-0.3 --set law.mu_r=0 --set gas.v0_over_vstar=0.3
 args=()
 for k in "${!runs[@]}"; do args+=("${runs[$k]}" --label "${labels[$k]}"); done
 "$bin" summary "${args[@]}" --reference validation/paper.toml --out validation/parameter-study.md >/dev/null

@@ -154,7 +154,7 @@ pub fn summarize(
                     let flag = if r.equilibrium { "" } else { " (not in eq.)" };
                     let _ = write!(
                         line,
-                        " {:.4} | {:.3} | {:.1e}{flag} |",
+                        " {:.4} | {:.3} | {:.2e}{flag} |",
                         r.solid_fraction, r.z, res
                     );
                 }

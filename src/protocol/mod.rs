@@ -92,7 +92,7 @@ pub fn ramp(p_start: f64, p_end: f64, steps_per_decade: f64) -> Vec<f64> {
 }
 
 /// One stage of a run's plan: a named load applied in turn.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct PlannedState {
     pub stage: Stage,
     pub pressure: f64,
