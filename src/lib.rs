@@ -7,3 +7,4 @@ pub mod io;
 pub mod model;
 pub mod protocol;
 pub mod run;
+pub mod statics;

@@ -238,3 +238,98 @@ fn without_rolling_resistance_no_rolling_state_is_stored() {
     list.build(&mut p, &with).unwrap();
     assert_eq!(list.rolling_moment.len(), list.pairs.len());
 }
+
+/// Central finite differences of `pair_response` against its Jacobian, on every branch.
+#[test]
+fn the_static_pair_jacobian_matches_finite_differences() {
+    use cohpack::model::law::pair_response;
+    let radii = [0.5, 0.35];
+    let touch = radii[0] + radii[1];
+    let dir = [0.8f64, 0.6f64];
+    let at = |gap: f64, slide: f64| {
+        [
+            dir[0] * (touch + gap) - dir[1] * slide,
+            dir[1] * (touch + gap) + dir[0] * slide,
+        ]
+    };
+    let cases = [
+        // (law, gap, tangential offset from the reference, rotations, history, what)
+        (
+            LawParams::paper(0.005),
+            -2e-5,
+            1e-7,
+            [2e-6, -1e-6],
+            Some((0.1, 1e-3)),
+            "elastic",
+        ),
+        (
+            LawParams::paper(0.005),
+            -2e-5,
+            3e-4,
+            [0.0, 0.0],
+            Some((0.0, 0.0)),
+            "sliding",
+        ),
+        (
+            LawParams::paper(0.005),
+            -2e-5,
+            0.0,
+            [0.0, 0.01],
+            Some((0.0, 0.0)),
+            "rolling at threshold",
+        ),
+        (
+            LawParams::paper(0.0),
+            -3e-5,
+            2e-6,
+            [1e-6, 3e-6],
+            Some((-0.3, 0.0)),
+            "no rolling",
+        ),
+        (
+            LawParams::paper(0.005),
+            4e-4,
+            0.0,
+            [0.0, 0.0],
+            None,
+            "attractive range",
+        ),
+        (
+            LawParams::paper(0.005),
+            -1e-5,
+            1e-6,
+            [0.0, 0.0],
+            None,
+            "new contact",
+        ),
+    ];
+    for (law, gap, slide, dtheta, hist, what) in cases {
+        let l = at(gap, slide);
+        let l_ref = at(gap * 0.5, 0.0);
+        let history = hist.map(|(ft, g)| ContactHistory {
+            tangential_force: ft,
+            rolling_moment: g,
+        });
+        let r = pair_response(&law, l, l_ref, radii, dtheta, history).unwrap();
+        let values = |x: [f64; 4]| {
+            let q = pair_response(&law, [x[0], x[1]], l_ref, radii, [x[2], x[3]], history).unwrap();
+            [q.force[0], q.force[1], q.torque_i, q.torque_j]
+        };
+        let x0 = [l[0], l[1], dtheta[0], dtheta[1]];
+        for k in 0..4 {
+            let h = 1e-8;
+            let (mut xp, mut xm) = (x0, x0);
+            xp[k] += h;
+            xm[k] -= h;
+            let (fp, fm) = (values(xp), values(xm));
+            for a in 0..4 {
+                let numeric = (fp[a] - fm[a]) / (2.0 * h);
+                let exact = r.jacobian[a][k];
+                assert!(
+                    (numeric - exact).abs() <= 1e-5 * (1.0 + exact.abs()) + 3e-3,
+                    "{what}: d{a}/d{k}: numeric {numeric}, exact {exact}"
+                );
+            }
+        }
+    }
+}

@@ -199,6 +199,153 @@ pub fn contact_force<const ROLLING: bool, const ADHESION: bool>(
     }
 }
 
+/// Response of a pair to a finite increment from a reference state (the static solver's view of the law).
+///
+/// The increment is measured from the last converged state: the branch vector goes from `l_ref` to `l`,
+/// the rotations change by `dtheta_i`, `dtheta_j`, and the springs start from `history_ref` (zero for a
+/// contact closed during the increment). The relative tangential displacement of the increment is
+/// `du_T = (l - l_ref) . t - R_i dtheta_i - R_j dtheta_j` with `t` the current tangent, the springs are
+/// advanced by [`contact_force`] (the same return mapping as the dynamics), and `jacobian` holds the exact
+/// derivatives of `(F_x, F_y, T_i, T_j)` with respect to `(l_x, l_y, theta_i, theta_j)`: the elastic,
+/// sliding (`F_T = ± mu F_e`) and rolling-at-threshold branches, the attractive range (negative
+/// stiffness `F0/D0`), and the rotation of the frame with `l`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairResponse {
+    pub gap: f64,
+    /// Force on `j` (by `i`); `-force` acts on `i`.
+    pub force: [f64; 2],
+    pub torque_i: f64,
+    pub torque_j: f64,
+    /// The contact's history after the increment (`None` if the pair is open).
+    pub history: Option<ContactHistory>,
+    /// `d(F_x, F_y, T_i, T_j) / d(l_x, l_y, theta_i, theta_j)`.
+    pub jacobian: [[f64; 4]; 4],
+}
+
+/// The static response of one pair (see [`PairResponse`]); `None` beyond the interaction range.
+pub fn pair_response(
+    p: &LawParams,
+    l: [f64; 2],
+    l_ref: [f64; 2],
+    radii: [f64; 2],
+    dtheta: [f64; 2],
+    history_ref: Option<ContactHistory>,
+) -> Option<PairResponse> {
+    let d = (l[0] * l[0] + l[1] * l[1]).sqrt();
+    let gap = d - radii[0] - radii[1];
+    if gap >= p.range() {
+        return None;
+    }
+    let n = [l[0] / d, l[1] / d];
+    let t = [-n[1], n[0]];
+    // d n / d l = t t^T / d and d t / d l = -n t^T / d.
+    let dn = |a: usize, b: usize| t[a] * t[b] / d;
+    let dt = |a: usize, b: usize| -n[a] * t[b] / d;
+    let mut jac = [[0.0; 4]; 4];
+    if gap > 0.0 {
+        // Attractive range: F = F_a(h) n, dF_a/dh = F0 / D0.
+        let fa = distant_normal_force(p, gap);
+        let slope = p.adhesion_force / p.adhesion_range;
+        for a in 0..2 {
+            for b in 0..2 {
+                jac[a][b] = slope * n[a] * n[b] + fa * dn(a, b);
+            }
+        }
+        return Some(PairResponse {
+            gap,
+            force: [fa * n[0], fa * n[1]],
+            torque_i: 0.0,
+            torque_j: 0.0,
+            history: None,
+            jacobian: jac,
+        });
+    }
+    let rolling = p.has_rolling();
+    let dl = [l[0] - l_ref[0], l[1] - l_ref[1]];
+    let increment = PairIncrement {
+        gap_rate: 0.0,
+        tangential_displacement: dl[0] * t[0] + dl[1] * t[1]
+            - radii[0] * dtheta[0]
+            - radii[1] * dtheta[1],
+        relative_rotation: dtheta[1] - dtheta[0],
+    };
+    let start = history_ref.unwrap_or_default();
+    let mut history = start;
+    let f = if p.has_adhesion() {
+        if rolling {
+            contact_force::<true, true>(p, gap, &increment, 0.0, &mut history)
+        } else {
+            contact_force::<false, true>(p, gap, &increment, 0.0, &mut history)
+        }
+    } else if rolling {
+        contact_force::<true, false>(p, gap, &increment, 0.0, &mut history)
+    } else {
+        contact_force::<false, false>(p, gap, &increment, 0.0, &mut history)
+    };
+    // Derivatives of F_e, du_T with respect to (l_x, l_y, theta_i, theta_j).
+    let elastic = elastic_normal_force(p, gap);
+    let d_elastic = if gap < 0.0 {
+        [
+            -p.normal_stiffness * n[0],
+            -p.normal_stiffness * n[1],
+            0.0,
+            0.0,
+        ]
+    } else {
+        [0.0; 4]
+    };
+    let dn_along = dl[0] * n[0] + dl[1] * n[1];
+    let d_ut = [
+        t[0] - dn_along * t[0] / d,
+        t[1] - dn_along * t[1] / d,
+        -radii[0],
+        -radii[1],
+    ];
+    let trial_t =
+        start.tangential_force - p.tangential_stiffness * increment.tangential_displacement;
+    let sliding = trial_t.abs() > p.friction * elastic;
+    let d_ft: [f64; 4] = std::array::from_fn(|k| {
+        if sliding {
+            trial_t.signum() * p.friction * d_elastic[k]
+        } else {
+            -p.tangential_stiffness * d_ut[k]
+        }
+    });
+    let d_gamma: [f64; 4] = if rolling {
+        let trial_r = start.rolling_moment - p.rolling_stiffness * increment.relative_rotation;
+        if trial_r.abs() > p.rolling_friction * elastic {
+            std::array::from_fn(|k| trial_r.signum() * p.rolling_friction * d_elastic[k])
+        } else {
+            [0.0, 0.0, p.rolling_stiffness, -p.rolling_stiffness]
+        }
+    } else {
+        [0.0; 4]
+    };
+    let (fn_, ft) = (f.normal_force, f.tangential_force);
+    // F = F_N n + F_T t, with F_N = F_e + F_a (F_a constant in contact).
+    for a in 0..2 {
+        for k in 0..4 {
+            let mut v = n[a] * d_elastic[k] + t[a] * d_ft[k];
+            if k < 2 {
+                v += fn_ * dn(a, k) + ft * dt(a, k);
+            }
+            jac[a][k] = v;
+        }
+    }
+    for k in 0..4 {
+        jac[2][k] = -radii[0] * d_ft[k] - d_gamma[k];
+        jac[3][k] = -radii[1] * d_ft[k] + d_gamma[k];
+    }
+    Some(PairResponse {
+        gap,
+        force: [fn_ * n[0] + ft * t[0], fn_ * n[1] + ft * t[1]],
+        torque_i: -radii[0] * ft - f.rolling_moment,
+        torque_j: -radii[1] * ft + f.rolling_moment,
+        history: Some(history),
+        jacobian: jac,
+    })
+}
+
 /// The smallest time scale of the contact law for disks of masses and inertias down to the given ones:
 /// `1/omega_max` with `omega_max` the largest of the normal (`sqrt(K_N/m_ij)`), tangential-rotational
 /// (`sqrt(K_T (1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j))`) and rolling (`sqrt(K_R (1/I_i + 1/I_j))`)

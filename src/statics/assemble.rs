@@ -1,0 +1,267 @@
+//! The static problem: residual vector and sparse tangent stiffness of a packing under a load, for the
+//! static solver (MODEL.md sections 4 and 5).
+//!
+//! Degrees of freedom, measured from a reference state (the last converged one): for every disk the
+//! displacement `u_i` (in the reference cell's units) and the rotation `dtheta_i`; under an imposed
+//! stress, the two cell strains `eps_k` with `L_k = L_k^ref (1 + eps_k)`. The current branch vector of a
+//! pair is `l = D w`, `w = l_ref + u_j - u_i`, `D = diag(1 + eps_1, 1 + eps_2)`.
+//!
+//! The residual `R(q)` is the generalized force on every degree of freedom: the net force and moment on
+//! each disk, and for each cell strain `Q_k = sum_pairs F_k w_k - sigma_ext A / (1 + eps_k)
+//! = A (sigma_kk - sigma_ext) / (1 + eps_k)`, so `R = 0` is equilibrium at the imposed stress (the
+//! stationarity of the enthalpy `U + sigma_ext A` where the springs are elastic).
+//!
+//! Friction is incremental: the tangential spring and the rolling spring of a contact start from their
+//! values in the reference state, advance by the relative motion of the increment
+//! (`du_T = (l - l_ref).t - R_i dtheta_i - R_j dtheta_j`, `d(theta_j - theta_i)`), and are returned onto
+//! the Coulomb and rolling caps within the increment ([`crate::model::law::pair_response`], the same
+//! return mapping as the dynamics). A contact that closes during the increment starts from zero.
+//!
+//! The stiffness `K = -dR/dq` is the exact Jacobian of this residual, assembled with `faer` from the
+//! per-pair blocks that the law provides (`d(F, T_i, T_j)/d(l, theta_i, theta_j)`) and the chain rule
+//! through `l = D w`: elastic, sliding and rolling-at-threshold branches, the negative stiffness of the
+//! attractive range, the rotation of the contact frame, and the cell rows and columns (including the
+//! external-load term `dQ_1/d eps_2 = dQ_2/d eps_1 = -sigma_ext A_ref`). On the sliding branch it is not
+//! symmetric.
+
+use crate::model::law::{pair_response, ContactHistory, LawParams};
+use crate::model::neighbors::candidate_pairs;
+use crate::model::{Contact, Load, Packing};
+use faer::sparse::{SparseColMat, Triplet};
+
+/// A pair that can interact during the increment.
+#[derive(Clone, Copy, Debug)]
+struct StaticPair {
+    i: usize,
+    j: usize,
+    l_ref: [f64; 2],
+    history_ref: Option<ContactHistory>,
+}
+
+/// The static problem of one load increment from a reference state.
+pub struct StaticProblem {
+    pub law: LawParams,
+    pub load: Load,
+    reference: Packing,
+    pairs: Vec<StaticPair>,
+    /// Largest displacement (units of `a`) for which the pair list is complete.
+    pub margin: f64,
+}
+
+/// Residual (and optionally the stiffness triplets) at one point.
+pub struct Evaluation {
+    pub residual: Vec<f64>,
+    pub stiffness: Vec<Triplet<usize, usize, f64>>,
+    /// History of the closed contacts at this point, sorted.
+    pub contacts: Vec<Contact>,
+}
+
+impl StaticProblem {
+    /// Set up from a reference packing; pairs within the interaction range plus `margin` are kept.
+    pub fn new(law: LawParams, load: Load, reference: &Packing, margin: f64) -> Self {
+        let mut reference = reference.clone();
+        reference.wrap();
+        let history: std::collections::HashMap<(u32, u32), ContactHistory> = reference
+            .contacts
+            .iter()
+            .map(|c| ((c.i, c.j), c.history))
+            .collect();
+        let pairs = candidate_pairs(
+            &reference.cell,
+            &reference.position,
+            &reference.grains.radius,
+            law.range() + margin,
+        )
+        .into_iter()
+        .map(|([i, j], shift)| {
+            let (si, sj) = (
+                reference.position[i as usize],
+                reference.position[j as usize],
+            );
+            StaticPair {
+                i: i as usize,
+                j: j as usize,
+                l_ref: reference
+                    .cell
+                    .to_real([sj[0] - si[0] + shift[0], sj[1] - si[1] + shift[1]]),
+                history_ref: history.get(&(i, j)).copied(),
+            }
+        })
+        .collect();
+        StaticProblem {
+            law,
+            load,
+            reference,
+            pairs,
+            margin,
+        }
+    }
+
+    /// Does the load control the cell (two strain degrees of freedom)?
+    pub fn has_cell_dofs(&self) -> bool {
+        self.load.target_stress().is_some()
+    }
+
+    /// Number of degrees of freedom.
+    pub fn dofs(&self) -> usize {
+        3 * self.reference.len() + if self.has_cell_dofs() { 2 } else { 0 }
+    }
+
+    pub fn reference(&self) -> &Packing {
+        &self.reference
+    }
+
+    /// Residual at `q`, with the stiffness triplets if asked.
+    pub fn evaluate(&self, q: &[f64], with_stiffness: bool) -> Evaluation {
+        let n = self.reference.len();
+        let cell = self.has_cell_dofs();
+        let eps = if cell {
+            [q[3 * n], q[3 * n + 1]]
+        } else {
+            [0.0; 2]
+        };
+        let stretch = [1.0 + eps[0], 1.0 + eps[1]];
+        let mut residual = vec![0.0; self.dofs()];
+        let mut stiffness = Vec::new();
+        let mut contacts = Vec::new();
+        let radius = &self.reference.grains.radius;
+        for pair in &self.pairs {
+            let (i, j) = (pair.i, pair.j);
+            let w = [
+                pair.l_ref[0] + q[3 * j] - q[3 * i],
+                pair.l_ref[1] + q[3 * j + 1] - q[3 * i + 1],
+            ];
+            let l = [stretch[0] * w[0], stretch[1] * w[1]];
+            let Some(r) = pair_response(
+                &self.law,
+                l,
+                pair.l_ref,
+                [radius[i], radius[j]],
+                [q[3 * i + 2], q[3 * j + 2]],
+                pair.history_ref,
+            ) else {
+                continue;
+            };
+            if let Some(history) = r.history {
+                contacts.push(Contact {
+                    i: i as u32,
+                    j: j as u32,
+                    history,
+                });
+            }
+            let f = r.force;
+            residual[3 * i] -= f[0];
+            residual[3 * i + 1] -= f[1];
+            residual[3 * i + 2] += r.torque_i;
+            residual[3 * j] += f[0];
+            residual[3 * j + 1] += f[1];
+            residual[3 * j + 2] += r.torque_j;
+            if cell {
+                residual[3 * n] += f[0] * w[0];
+                residual[3 * n + 1] += f[1] * w[1];
+            }
+            if !with_stiffness {
+                continue;
+            }
+            // Local dofs: u_i (2), theta_i, u_j (2), theta_j, eps (2).
+            let dofs: [usize; 8] = [
+                3 * i,
+                3 * i + 1,
+                3 * i + 2,
+                3 * j,
+                3 * j + 1,
+                3 * j + 2,
+                3 * n,
+                3 * n + 1,
+            ];
+            let local = if cell { 8 } else { 6 };
+            // G = d(F_x, F_y, T_i, T_j) / d(local dofs) by the chain rule through l = D w.
+            let jac = r.jacobian;
+            let mut g = [[0.0; 8]; 4];
+            for (a, row) in g.iter_mut().enumerate() {
+                for b in 0..2 {
+                    row[b] = -jac[a][b] * stretch[b];
+                    row[3 + b] = jac[a][b] * stretch[b];
+                    row[6 + b] = jac[a][b] * w[b];
+                }
+                row[2] = jac[a][2];
+                row[5] = jac[a][3];
+            }
+            // dR_local / d(local dofs); K = -dR/dq.
+            for c in 0..local {
+                let column = [
+                    -g[0][c],
+                    -g[1][c],
+                    g[2][c],
+                    g[0][c],
+                    g[1][c],
+                    g[3][c],
+                    // Q_k = F_k w_k.
+                    g[0][c] * w[0] + f[0] * dw(c, 0),
+                    g[1][c] * w[1] + f[1] * dw(c, 1),
+                ];
+                for (row, value) in column.iter().enumerate().take(local) {
+                    if *value != 0.0 {
+                        stiffness.push(Triplet::new(dofs[row], dofs[c], -value));
+                    }
+                }
+            }
+        }
+        if let (true, Some(target)) = (cell, self.load.target_stress()) {
+            let area_ref = self.reference.cell.area();
+            // External work: Q_k -= sigma_ext A_ref (1 + eps_other).
+            residual[3 * n] -= target[0] * area_ref * stretch[1];
+            residual[3 * n + 1] -= target[1] * area_ref * stretch[0];
+            if with_stiffness {
+                stiffness.push(Triplet::new(3 * n, 3 * n + 1, target[0] * area_ref));
+                stiffness.push(Triplet::new(3 * n + 1, 3 * n, target[1] * area_ref));
+            }
+        }
+        contacts.sort_by_key(|c| (c.i, c.j));
+        Evaluation {
+            residual,
+            stiffness,
+            contacts,
+        }
+    }
+
+    /// The sparse tangent stiffness `K = -dR/dq` at `q` (duplicates summed).
+    pub fn stiffness(&self, q: &[f64]) -> SparseColMat<usize, f64> {
+        let e = self.evaluate(q, true);
+        let n = self.dofs();
+        SparseColMat::try_new_from_triplets(n, n, &e.stiffness)
+            .expect("indices are within the matrix")
+    }
+
+    /// The packing at `q`: positions, rotations, cell, and the contact history of the increment.
+    pub fn packing_at(&self, q: &[f64]) -> Packing {
+        let mut p = self.reference.clone();
+        let n = p.len();
+        let l_ref = p.cell.lengths;
+        for i in 0..n {
+            p.position[i][0] += q[3 * i] / l_ref[0];
+            p.position[i][1] += q[3 * i + 1] / l_ref[1];
+            p.rotation[i] += q[3 * i + 2];
+            p.velocity[i] = [0.0; 2];
+            p.angular_velocity[i] = 0.0;
+        }
+        if self.has_cell_dofs() {
+            p.cell.lengths = [l_ref[0] * (1.0 + q[3 * n]), l_ref[1] * (1.0 + q[3 * n + 1])];
+        }
+        p.strain_rate = [0.0; 2];
+        p.contacts = self.evaluate(q, false).contacts;
+        p
+    }
+}
+
+/// `dw_k / d(local dof c)`: `+1` for `u_j`, `-1` for `u_i` along `k`.
+#[inline]
+fn dw(c: usize, k: usize) -> f64 {
+    if c == k {
+        -1.0
+    } else if c == 3 + k {
+        1.0
+    } else {
+        0.0
+    }
+}
