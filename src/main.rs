@@ -34,6 +34,9 @@ enum Command {
         /// Continue the run in --out from its last checkpoint.
         #[arg(long)]
         resume: bool,
+        /// The equilibrator: dynamic (the DEM ramp) or fire (FIRE 2.0); same as --set equilibrium.solver=...
+        #[arg(long)]
+        solver: Option<String>,
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
@@ -110,10 +113,14 @@ fn main() -> Result<()> {
         Command::Run {
             config,
             out,
-            set,
+            mut set,
             resume,
+            solver,
             quiet,
         } => {
+            if let Some(solver) = solver {
+                set.push(format!("equilibrium.solver=\"{solver}\""));
+            }
             let config = load_config(&config, &set)?;
             let summaries = run(
                 &config,

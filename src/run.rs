@@ -13,12 +13,13 @@
 //! from the saved state alone.
 
 use crate::dynamics::DynamicEquilibrator;
-use crate::io::config::{Config, ConfigError};
+use crate::io::config::{Config, ConfigError, Solver};
 use crate::io::snapshot::{self, SnapshotData, SnapshotError};
 use crate::io::table::write_csv;
 use crate::model::{Load, Packing};
 use crate::protocol::aggregation::aggregate_chunk;
 use crate::protocol::{gas, plan, Equilibrator, Monitor, PlannedState, Progress, SolverError};
+use crate::statics::fire::FireEquilibrator;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -303,12 +304,21 @@ pub fn run_sample(
     let Phase::States { done } = checkpoint.phase else {
         unreachable!("aggregation has ended")
     };
-    let mut equilibrator = DynamicEquilibrator {
-        law,
-        params: config.dynamics,
-        tolerance: config.equilibrium.tolerance,
-        check_interval: config.equilibrium.check_interval,
-        max_time: config.equilibrium.max_time,
+    let mut equilibrator: Box<dyn Equilibrator> = match config.equilibrium.solver {
+        Solver::Dynamic => Box::new(DynamicEquilibrator {
+            law,
+            params: config.dynamics,
+            tolerance: config.equilibrium.tolerance,
+            check_interval: config.equilibrium.check_interval,
+            max_time: config.equilibrium.max_time,
+        }),
+        Solver::Fire => Box::new(FireEquilibrator {
+            law,
+            params: config.fire,
+            dynamics: config.dynamics,
+            tolerance: config.equilibrium.tolerance,
+            check_interval: config.equilibrium.check_interval,
+        }),
     };
     for (index, planned) in states.iter().enumerate().skip(done) {
         log.stage(

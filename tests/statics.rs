@@ -103,3 +103,84 @@ fn at_the_reference_the_residual_is_the_dynamic_force_balance() {
     let expected = (s[0] - pressure) * p.cell.area();
     assert!((r[3 * n] - expected).abs() < 1e-9 * (1.0 + expected.abs()));
 }
+
+mod fire {
+    use approx::assert_relative_eq;
+    use cohpack::dynamics::DynamicsParams;
+    use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
+    use cohpack::protocol::{Equilibrator, Silent};
+    use cohpack::statics::fire::{FireEquilibrator, FireParams};
+
+    fn fire(law: LawParams, tolerance: f64) -> FireEquilibrator {
+        FireEquilibrator {
+            law,
+            params: FireParams::default(),
+            dynamics: DynamicsParams::default(),
+            tolerance,
+            check_interval: 100,
+        }
+    }
+
+    #[test]
+    fn two_disks_relax_to_the_rest_gap() {
+        let law = LawParams::paper(0.005);
+        let grains = Grains::from_radii(vec![0.5, 0.3]);
+        let mut p = Packing::at_rest(
+            Cell::square(10.0),
+            grains,
+            vec![[0.4, 0.5], [0.4 + (0.8 + 2e-4) / 10.0, 0.5]],
+        );
+        let report = fire(law, 1e-8)
+            .equilibrate(&mut p, Load::FixedCell, &mut Silent)
+            .unwrap();
+        assert!(report.equilibrium, "{report:?}");
+        let l = p.cell.branch(p.position[0], p.position[1]);
+        assert_relative_eq!(
+            (l[0] * l[0] + l[1] * l[1]).sqrt() - 0.8,
+            law.rest_gap(),
+            max_relative = 1e-6
+        );
+    }
+
+    #[test]
+    fn a_triangular_crystal_relaxes_to_the_analytic_spacing() {
+        let law = LawParams::paper(0.005);
+        let (nx, ny) = (8usize, 8usize);
+        let d0 = 1.0 - 1e-5;
+        let position = (0..nx * ny)
+            .map(|k| {
+                let (row, col) = (k / nx, k % nx);
+                [
+                    (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
+                    (row as f64 + 0.5) / ny as f64,
+                ]
+            })
+            .collect();
+        let cell = Cell {
+            lengths: [nx as f64 * d0, ny as f64 * d0 * 3f64.sqrt() / 2.0],
+        };
+        let mut p = Packing::at_rest(cell, Grains::from_radii(vec![0.5; nx * ny]), position);
+        let pressure = 2.0;
+        let report = fire(law, 1e-8)
+            .equilibrate(&mut p, Load::Isotropic { pressure }, &mut Silent)
+            .unwrap();
+        assert!(report.equilibrium, "{report:?}");
+        let mut d = 1.0;
+        for _ in 0..50 {
+            d = 1.0 - (pressure * d / 3f64.sqrt() + 1.0) / law.normal_stiffness;
+        }
+        assert_relative_eq!(p.cell.lengths[0] / nx as f64, d, max_relative = 1e-9);
+        assert_relative_eq!(report.pressure, pressure, max_relative = 1e-7);
+    }
+
+    #[test]
+    fn an_aggregate_reaches_equilibrium_under_pressure() {
+        let law = LawParams::paper(0.005);
+        let mut p = super::aggregated(&law);
+        let report = fire(law, 1e-4)
+            .equilibrate(&mut p, Load::Isotropic { pressure: 0.05 }, &mut Silent)
+            .unwrap();
+        assert!(report.equilibrium, "{report:?}");
+        assert!(p.solid_fraction() > 0.36);
+    }
+}

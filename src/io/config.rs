@@ -6,6 +6,7 @@
 
 use crate::dynamics::DynamicsParams;
 use crate::model::LawParams;
+use crate::statics::fire::FireParams;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -154,8 +155,21 @@ pub struct EquilibriumConfig {
     /// Time steps between two checks of the criterion.
     pub check_interval: u64,
     /// Longest simulated time spent on one state (T0); the state is recorded with `equilibrium = false`
-    /// if the criterion is not met by then.
+    /// if the criterion is not met by then (dynamic solver; FIRE stops at `fire.max_iterations`).
     pub max_time: f64,
+    /// Which equilibrator brings each state to equilibrium.
+    pub solver: Solver,
+}
+
+/// The equilibrators a run can use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// The dynamic ramp (DEM with the barostat and the drag).
+    #[default]
+    Dynamic,
+    /// FIRE 2.0 relaxation (statics).
+    Fire,
 }
 
 impl Default for EquilibriumConfig {
@@ -164,6 +178,7 @@ impl Default for EquilibriumConfig {
             tolerance: 1e-4,
             check_interval: 200,
             max_time: 5000.0,
+            solver: Solver::Dynamic,
         }
     }
 }
@@ -203,6 +218,7 @@ pub struct Config {
     pub aggregation: AggregationConfig,
     pub dynamics: DynamicsParams,
     pub equilibrium: EquilibriumConfig,
+    pub fire: FireParams,
     pub protocol: ProtocolConfig,
 }
 
@@ -356,6 +372,25 @@ impl Config {
             e.max_time,
             "a finite number > 0",
             |x| x > 0.0,
+        )?;
+        let f = &self.fire;
+        for (key, value) in [
+            ("fire.dt_start", f.dt_start),
+            ("fire.dt_max", f.dt_max),
+            ("fire.dt_min", f.dt_min),
+            ("fire.f_inc", f.f_inc),
+            ("fire.f_dec", f.f_dec),
+            ("fire.alpha_start", f.alpha_start),
+            ("fire.f_alpha", f.f_alpha),
+            ("fire.max_displacement", f.max_displacement),
+        ] {
+            check(key, value, "a finite number > 0", |x| x > 0.0)?;
+        }
+        check(
+            "fire.max_iterations",
+            f.max_iterations as f64,
+            "an integer >= 1",
+            |x| x >= 1.0,
         )?;
         let p = &self.protocol;
         check(

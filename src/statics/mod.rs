@@ -1,5 +1,7 @@
 //! The static route to equilibrium: energy minimisation on the same interaction law (issue 3).
 //!
-//! So far: [`assemble`], the residual and the exact sparse tangent stiffness of a load increment.
+//! So far: [`assemble`], the residual and the exact sparse tangent stiffness of a load increment, and
+//! [`fire`], FIRE 2.0 relaxation as an equilibrator.
 
 pub mod assemble;
+pub mod fire;
