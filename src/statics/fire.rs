@@ -3,12 +3,15 @@
 //!
 //! The degrees of freedom are the disk positions and rotations and, under an imposed stress, the cell
 //! strains (generalized force `Q_k = A (sigma_kk - sigma_ext)` on `eps_k`, inertia `M_c L_k^2` as in the
-//! dynamics). Each iteration: the power `P = F . v` decides whether the pseudo time step grows
+//! dynamics). Each iteration: the power `P = F . v` of the disks decides whether the pseudo time step grows
 //! (`P > 0` for more than `n_delay` iterations: `dt *= f_inc` up to `dt_max`, `alpha *= f_alpha`) or
 //! the motion stops (`P <= 0`: `v = 0`, `dt *= f_dec` down to `dt_min`, `alpha = alpha_start`); then
 //! semi-implicit Euler with the FIRE mixing `v <- (1 - alpha) v + alpha |v| F / |F|` (norms in
-//! mass-weighted coordinates). The move of every disk per iteration is capped at `max_displacement`
-//! (well below `D0` and `|h0|`) by scaling the whole move, so the contact history is updated along the
+//! mass-weighted coordinates). Each cell strain is moved by the same Euler step but stopped on its own
+//! power (`Q_k eps_dot_k < 0`, quick-min): with the disks' frequent restarts it would otherwise never
+//! gather speed. The relative move of contacting disks per iteration (non-affine
+//! translation, rim rotation, and the cell strain times a contact's length) is capped at
+//! `max_displacement` (well below `D0` and `|h0|`) by scaling the whole move, so the history is updated along the
 //! path exactly as in the dynamics (increments `v dt`, the same return mapping). The normal dashpot is
 //! switched off: it would only add dissipation. The stop is on the residuals of MODEL.md section 5 (forces,
 //! moments, stress; the kinetic part of the stress is not counted), never on the energy.
@@ -122,7 +125,13 @@ impl Equilibrator for FireEquilibrator {
                     power +=
                         f[0] * v[0] + f[1] * v[1] + forces.torque[i] * packing.angular_velocity[i];
                 }
-                power += q[0] * packing.strain_rate[0] + q[1] * packing.strain_rate[1];
+                // The cell strains stop on their own power (quick-min), so that the many restarts of
+                // the disks do not pin the cell.
+                for (rate, force) in packing.strain_rate.iter_mut().zip(&q) {
+                    if *rate * force < 0.0 {
+                        *rate = 0.0;
+                    }
+                }
                 if power > 0.0 {
                     positive += 1;
                     if positive > fp.n_delay {
@@ -135,7 +144,6 @@ impl Equilibrator for FireEquilibrator {
                     alpha = fp.alpha_start;
                     packing.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
                     packing.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
-                    packing.strain_rate = [0.0; 2];
                 }
                 // Semi-implicit Euler, then the mixing, in mass-weighted norms.
                 let l = packing.cell.lengths;
@@ -155,8 +163,6 @@ impl Equilibrator for FireEquilibrator {
                 if target.is_some() {
                     for k in 0..2 {
                         packing.strain_rate[k] += dt * q[k] / cell_inertia[k];
-                        v2 += cell_inertia[k] * packing.strain_rate[k].powi(2);
-                        f2 += q[k] * q[k] / cell_inertia[k];
                     }
                 }
                 if f2 > 0.0 {
@@ -169,12 +175,6 @@ impl Equilibrator for FireEquilibrator {
                         let w = &mut packing.angular_velocity[i];
                         *w = (1.0 - alpha) * *w + mix * forces.torque[i] * g.inv_inertia[i];
                     }
-                    if target.is_some() {
-                        for k in 0..2 {
-                            packing.strain_rate[k] = (1.0 - alpha) * packing.strain_rate[k]
-                                + mix * q[k] / cell_inertia[k];
-                        }
-                    }
                 }
                 // Cap the move of every disk (translation, rim rotation, cell edge) by scaling the whole move.
                 let mut largest: f64 = 0.0;
@@ -186,8 +186,10 @@ impl Equilibrator for FireEquilibrator {
                             + (packing.angular_velocity[i] * r).abs(),
                     );
                 }
-                for (rate, edge) in packing.strain_rate.iter().zip(&l) {
-                    largest = largest.max((rate * edge).abs());
+                // The cell strain moves a contact's branch vector by eps_dot dt |l|, |l| <= 2 R_max + D0.
+                let reach = 2.0 * g.max_radius() + law.adhesion_range;
+                for rate in &packing.strain_rate {
+                    largest = largest.max((rate * reach).abs());
                 }
                 if largest * dt > fp.max_displacement {
                     let scale = fp.max_displacement / (largest * dt);
