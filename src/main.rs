@@ -60,6 +60,17 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Stability of every equilibrium state of a run (dense eigenvalues of the symmetric tangent
+    /// stiffness; for small N): writes RUN_DIR/stability.csv.
+    Stability {
+        run: PathBuf,
+        /// Relative tolerance for zero modes.
+        #[arg(long, default_value_t = 1e-9)]
+        tol: f64,
+        /// Refuse runs with more degrees of freedom than this (dense eigenvalues cost O(n^3)).
+        #[arg(long, default_value_t = 5000)]
+        max_dofs: usize,
+    },
     /// Summarise finished runs: Markdown report (with reference values from a file) and the curves figure.
     Summary {
         /// Run directories (as written by `cohpack run`).
@@ -159,6 +170,52 @@ fn main() -> Result<()> {
                 )
             })?;
             print_summary(&[s]);
+        }
+        Command::Stability { run, tol, max_dofs } => {
+            let record = RunRecord::load(&run)?;
+            let dofs = 3 * record.config.sample.n + 2;
+            anyhow::ensure!(
+                dofs <= max_dofs,
+                "{} has {dofs} degrees of freedom, more than --max-dofs {max_dofs} (dense eigenvalues)",
+                run.display()
+            );
+            let law = record.config.law.params();
+            let mut rows = Vec::new();
+            for row in &record.rows {
+                let packing = cohpack::run::load_state(&run, row.index)?;
+                let load = cohpack::model::Load::Isotropic {
+                    pressure: row.p_star,
+                };
+                let r = cohpack::statics::stability::dense_stability(&law, &packing, load, tol, 3);
+                println!(
+                    "state {:>3} P* = {:.4}: {:?}, {} negative, {} zero modes, lowest {:.3e}",
+                    row.index, row.p_star, r.verdict, r.negative_modes, r.floppy_modes, r.lowest[0]
+                );
+                rows.push(vec![
+                    row.index.to_string(),
+                    row.stage.clone(),
+                    format!("{:.6}", row.p_star),
+                    format!("{:?}", r.verdict).to_lowercase(),
+                    r.negative_modes.to_string(),
+                    r.floppy_modes.to_string(),
+                    format!("{:.6e}", r.lowest[0]),
+                    format!("{:.6e}", r.largest),
+                ]);
+            }
+            cohpack::io::table::write_csv(
+                &run.join("stability.csv"),
+                &[
+                    "index",
+                    "stage",
+                    "p_star",
+                    "verdict",
+                    "negative_modes",
+                    "floppy_modes",
+                    "lowest_eigenvalue",
+                    "largest_eigenvalue",
+                ],
+                &rows,
+            )?;
         }
         Command::Summary {
             runs,

@@ -184,3 +184,66 @@ mod fire {
         assert!(p.solid_fraction() > 0.36);
     }
 }
+
+mod stability {
+    use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
+    use cohpack::statics::stability::{dense_stability, Verdict};
+
+    fn crystal(extra_rattler: bool) -> Packing {
+        let (nx, ny) = (6usize, 6usize);
+        let d = 1.0 - 2e-5;
+        let mut position: Vec<[f64; 2]> = (0..nx * ny)
+            .map(|k| {
+                let (row, col) = (k / nx, k % nx);
+                [
+                    (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
+                    (row as f64 + 0.5) / ny as f64,
+                ]
+            })
+            .collect();
+        let mut radii = vec![0.5; nx * ny];
+        let mut cell = Cell {
+            lengths: [nx as f64 * d, ny as f64 * d * 3f64.sqrt() / 2.0],
+        };
+        if extra_rattler {
+            // A small disk in a pocket of its own: widen the cell by a column-free strip.
+            cell.lengths[0] += 3.0;
+            for s in &mut position {
+                s[0] *= nx as f64 * d / cell.lengths[0];
+            }
+            position.push([(nx as f64 * d + 1.5) / cell.lengths[0], 0.5]);
+            radii.push(0.3);
+        }
+        Packing::at_rest(cell, Grains::from_radii(radii), position)
+    }
+
+    #[test]
+    fn a_compressed_crystal_is_stable() {
+        let law = LawParams::paper(0.005);
+        let r = dense_stability(&law, &crystal(false), Load::FixedCell, 1e-9, 4);
+        assert_eq!(r.verdict, Verdict::Stable, "{r:?}");
+        assert!(r.lowest[0] > 0.0);
+    }
+
+    #[test]
+    fn a_rattler_makes_a_state_marginal() {
+        let law = LawParams::paper(0.005);
+        let r = dense_stability(&law, &crystal(true), Load::FixedCell, 1e-9, 4);
+        assert_eq!(r.verdict, Verdict::Marginal, "{r:?}");
+        assert_eq!(r.floppy_modes, 3, "{r:?}");
+    }
+
+    #[test]
+    fn a_pair_in_the_attractive_range_is_unstable() {
+        let law = LawParams::paper(0.005);
+        let grains = Grains::from_radii(vec![0.5, 0.5]);
+        let p = Packing::at_rest(
+            Cell::square(10.0),
+            grains,
+            vec![[0.4, 0.5], [0.4 + (1.0 + 5e-4) / 10.0, 0.5]],
+        );
+        let r = dense_stability(&law, &p, Load::FixedCell, 1e-9, 4);
+        assert_eq!(r.verdict, Verdict::Unstable, "{r:?}");
+        assert_eq!(r.negative_modes, 1, "{r:?}");
+    }
+}

@@ -303,7 +303,8 @@ pub fn pair_response(
     ];
     let trial_t =
         start.tangential_force - p.tangential_stiffness * increment.tangential_displacement;
-    let sliding = trial_t.abs() > p.friction * elastic;
+    // A spring exactly at its cap is on the sliding branch (the tangent if it is loaded further).
+    let sliding = trial_t.abs() >= p.friction * elastic;
     let d_ft: [f64; 4] = std::array::from_fn(|k| {
         if sliding {
             trial_t.signum() * p.friction * d_elastic[k]
@@ -313,7 +314,7 @@ pub fn pair_response(
     });
     let d_gamma: [f64; 4] = if rolling {
         let trial_r = start.rolling_moment - p.rolling_stiffness * increment.relative_rotation;
-        if trial_r.abs() > p.rolling_friction * elastic {
+        if trial_r.abs() >= p.rolling_friction * elastic {
             std::array::from_fn(|k| trial_r.signum() * p.rolling_friction * d_elastic[k])
         } else {
             [0.0, 0.0, p.rolling_stiffness, -p.rolling_stiffness]

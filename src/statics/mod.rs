@@ -1,7 +1,8 @@
 //! The static route to equilibrium: energy minimisation on the same interaction law (issue 3).
 //!
-//! So far: [`assemble`], the residual and the exact sparse tangent stiffness of a load increment, and
-//! [`fire`], FIRE 2.0 relaxation as an equilibrator.
+//! So far: [`assemble`], the residual and the exact sparse tangent stiffness of a load increment,
+//! [`fire`], FIRE 2.0 relaxation as an equilibrator, and [`stability`], the dense stability check.
 
 pub mod assemble;
 pub mod fire;
+pub mod stability;
