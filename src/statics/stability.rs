@@ -9,6 +9,11 @@
 //!   rattlers, floppy chains,
 //! - **stable** otherwise.
 //!
+//! With contacts on the sliding branch the stiffness is not symmetric, and a positive definite symmetric
+//! part is a sufficient condition of stability (Hill's), not a necessary one: "unstable" here means that
+//! this test fails, which a state with many sliding contacts can do while still resisting every
+//! perturbation. The verdict is therefore conservative where friction is mobilised.
+//!
 //! This module uses dense eigenvalues, for small N (a few thousand degrees of freedom); an inertia count
 //! from a sparse LDL^T or shift-invert Lanczos for large N is still to come.
 
