@@ -247,3 +247,67 @@ mod stability {
         assert_eq!(r.negative_modes, 1, "{r:?}");
     }
 }
+
+mod newton {
+    use approx::assert_relative_eq;
+    use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
+    use cohpack::statics::assemble::StaticProblem;
+    use cohpack::statics::newton::{solve_increment, NewtonParams, Outcome};
+
+    #[test]
+    fn newton_compresses_a_crystal_to_the_analytic_spacing_in_a_few_iterations() {
+        let law = LawParams::paper(0.005);
+        let (nx, ny) = (8usize, 8usize);
+        let d0 = 1.0 - 1e-5;
+        let position = (0..nx * ny)
+            .map(|k| {
+                let (row, col) = (k / nx, k % nx);
+                [
+                    (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
+                    (row as f64 + 0.5) / ny as f64,
+                ]
+            })
+            .collect();
+        let cell = Cell {
+            lengths: [nx as f64 * d0, ny as f64 * d0 * 3f64.sqrt() / 2.0],
+        };
+        let p = Packing::at_rest(cell, Grains::from_radii(vec![0.5; nx * ny]), position);
+        let pressure = 2.0;
+        let problem = StaticProblem::new(law, Load::Isotropic { pressure }, &p, 0.05);
+        let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
+        assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
+        assert!(report.iterations <= 10, "{report:?}");
+        let state = problem.packing_at(&q);
+        let mut d = 1.0;
+        for _ in 0..50 {
+            d = 1.0 - (pressure * d / 3f64.sqrt() + 1.0) / law.normal_stiffness;
+        }
+        assert_relative_eq!(state.cell.lengths[0] / nx as f64, d, max_relative = 1e-11);
+        assert_relative_eq!(
+            state.cell.lengths[1] / (ny as f64 * 3f64.sqrt() / 2.0),
+            d,
+            max_relative = 1e-11
+        );
+    }
+
+    #[test]
+    fn newton_brings_a_bonded_pair_to_the_rest_gap() {
+        let law = LawParams::paper(0.0);
+        let grains = Grains::from_radii(vec![0.5, 0.3]);
+        let p = Packing::at_rest(
+            Cell::square(10.0),
+            grains,
+            vec![[0.4, 0.5], [0.4 + (0.8 - 3e-5) / 10.0, 0.5]],
+        );
+        let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
+        let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
+        assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
+        let s = problem.packing_at(&q);
+        let l = s.cell.branch(s.position[0], s.position[1]);
+        assert_relative_eq!(
+            (l[0] * l[0] + l[1] * l[1]).sqrt() - 0.8,
+            law.rest_gap(),
+            max_relative = 1e-9
+        );
+    }
+}
