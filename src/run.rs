@@ -568,9 +568,14 @@ impl Monitor for ConsoleMonitor {
         if let Some(pr) = self.pressure {
             text += &format!(" P* = {pr:.4}");
         }
+        // Solvers without a physical time (FIRE) report iterations instead.
+        let clock = if p.time > 0.0 {
+            format!("t = {:.1} T0", p.time)
+        } else {
+            format!("iteration {}", p.steps)
+        };
         text += &format!(
-            ": t = {:.1} T0, {:.3e} steps/s ({:.2e} particle-steps/s at N = {})",
-            p.time,
+            ": {clock}, {:.3e} steps/s ({:.2e} particle-steps/s at N = {})",
             steps_per_s,
             steps_per_s * self.n as f64,
             self.n
