@@ -71,6 +71,14 @@ enum Command {
         #[arg(long, default_value_t = 5000)]
         max_dofs: usize,
     },
+    /// Refine every state of a run with damped Newton to a tight tolerance (precise equilibrium):
+    /// writes states/state-NNN-refined.json and RUN_DIR/refined.csv.
+    Refine {
+        run: PathBuf,
+        /// Relative tolerance of the refined states (residuals below tol F1).
+        #[arg(long, default_value_t = 1e-10)]
+        tol: f64,
+    },
     /// Summarise finished runs: Markdown report (with reference values from a file) and the curves figure.
     Summary {
         /// Run directories (as written by `cohpack run`).
@@ -170,6 +178,23 @@ fn main() -> Result<()> {
                 )
             })?;
             print_summary(&[s]);
+        }
+        Command::Refine { run, tol } => {
+            for r in cohpack::run::refine_states(&run, tol)? {
+                println!(
+                    "state {:>3} P* = {:.4}: {} in {} iterations, residual {:.2e} -> {:.2e} F1, Phi {:.6} -> {:.6}, largest move {:.2e} a, {:.2} s",
+                    r.index,
+                    r.p_star,
+                    r.outcome,
+                    r.iterations,
+                    r.residual_before,
+                    r.residual_after,
+                    r.solid_fraction_before,
+                    r.solid_fraction_after,
+                    r.largest_displacement,
+                    r.wall_s
+                );
+            }
         }
         Command::Stability { run, tol, max_dofs } => {
             let record = RunRecord::load(&run)?;

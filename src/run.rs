@@ -670,6 +670,105 @@ pub fn run_unloading(
     )
 }
 
+/// One state of a run refined by Newton (see [`refine_states`]).
+#[derive(Clone, Debug, Serialize)]
+pub struct RefinedState {
+    pub index: usize,
+    pub p_star: f64,
+    pub outcome: String,
+    pub iterations: usize,
+    pub residual_before: f64,
+    pub residual_after: f64,
+    pub solid_fraction_before: f64,
+    pub solid_fraction_after: f64,
+    /// Largest displacement of a disk from the saved state (units of `a`).
+    pub largest_displacement: f64,
+    pub wall_s: f64,
+}
+
+/// Refine every saved state of a run to a tighter tolerance with damped Newton at the state's `P*`
+/// (a precise equilibrium, and a check that the saved state lies next to one). Writes
+/// `states/state-NNN-refined.json` for the converged ones and `refined.csv`.
+pub fn refine_states(dir: &Path, tolerance: f64) -> Result<Vec<RefinedState>, RunError> {
+    use crate::statics::assemble::StaticProblem;
+    use crate::statics::newton::{solve_increment, NewtonParams, Outcome};
+    let record = RunRecord::load(dir)?;
+    let law = record.config.law.params();
+    let mut out = Vec::new();
+    for row in &record.rows {
+        let t0 = Instant::now();
+        let packing = load_state(dir, row.index)?;
+        let load = Load::Isotropic {
+            pressure: row.p_star,
+        };
+        let problem = StaticProblem::new(law, load, &packing, 0.05);
+        let zero = vec![0.0; problem.dofs()];
+        let before = crate::statics::newton::relative_residual(&problem, &zero);
+        let (q, report) = solve_increment(&problem, tolerance, &NewtonParams::default());
+        let refined = problem.packing_at(&q);
+        let n = packing.len();
+        let largest_displacement = (0..n)
+            .map(|i| q[3 * i].hypot(q[3 * i + 1]))
+            .fold(0.0, f64::max);
+        if report.outcome == Outcome::Converged {
+            snapshot::save(
+                &dir.join(format!("states/state-{:03}-refined.json", row.index)),
+                &refined,
+            )?;
+        }
+        out.push(RefinedState {
+            index: row.index,
+            p_star: row.p_star,
+            outcome: match &report.outcome {
+                Outcome::Converged => "converged".to_string(),
+                Outcome::Stalled { reason } => format!("stalled: {reason}"),
+                Outcome::Diverged { reason } => format!("diverged: {reason}"),
+            },
+            iterations: report.iterations,
+            residual_before: before,
+            residual_after: report.relative_residual,
+            solid_fraction_before: packing.solid_fraction(),
+            solid_fraction_after: refined.solid_fraction(),
+            largest_displacement,
+            wall_s: t0.elapsed().as_secs_f64(),
+        });
+    }
+    let cells: Vec<Vec<String>> = out
+        .iter()
+        .map(|r| {
+            vec![
+                r.index.to_string(),
+                format!("{:.6}", r.p_star),
+                format!("\"{}\"", r.outcome),
+                r.iterations.to_string(),
+                format!("{:.3e}", r.residual_before),
+                format!("{:.3e}", r.residual_after),
+                format!("{:.6}", r.solid_fraction_before),
+                format!("{:.6}", r.solid_fraction_after),
+                format!("{:.3e}", r.largest_displacement),
+                format!("{:.3}", r.wall_s),
+            ]
+        })
+        .collect();
+    write_csv(
+        &dir.join("refined.csv"),
+        &[
+            "index",
+            "p_star",
+            "outcome",
+            "iterations",
+            "residual_before",
+            "residual_after",
+            "solid_fraction_before",
+            "solid_fraction_after",
+            "largest_displacement",
+            "wall_s",
+        ],
+        &cells,
+    )?;
+    Ok(out)
+}
+
 /// What a run directory holds: its config, its states so far and the aggregation's wall time.
 #[derive(Clone, Debug)]
 pub struct RunRecord {

@@ -3,7 +3,7 @@
 use cohpack::io::config::Config;
 use cohpack::io::table::read_csv;
 use cohpack::protocol::{plan, ramp, Stage};
-use cohpack::run::{run, run_sample, run_unloading, RunOptions, STATE_COLUMNS};
+use cohpack::run::{refine_states, run, run_sample, run_unloading, RunOptions, STATE_COLUMNS};
 use std::path::Path;
 
 fn small_config(extra: &[&str]) -> Config {
@@ -77,6 +77,19 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
     // A second run into the same directory is refused, not overwritten.
     let again = run(&config, dir.path(), &QUIET).unwrap_err().to_string();
     assert!(again.contains("--resume"), "{again}");
+    // Every saved state lies next to an exact equilibrium: Newton refines it to 1e-10 F1 in a few
+    // iterations without changing Phi.
+    let refined = refine_states(dir.path(), 1e-10).unwrap();
+    assert_eq!(refined.len(), rows.len());
+    for r in &refined {
+        assert_eq!(r.outcome, "converged", "{r:?}");
+        assert!(r.residual_after < 1e-10 && r.iterations <= 6, "{r:?}");
+        assert!(
+            (r.solid_fraction_after - r.solid_fraction_before).abs() < 1e-5,
+            "{r:?}"
+        );
+    }
+    assert!(dir.path().join("refined.csv").exists());
     // Unloading from any saved state: state 3 (P* = 0.0237) down to 0.01 keeps Phi nearly constant.
     let unload = tempfile::tempdir().unwrap();
     let u = run_unloading(dir.path(), 3, 0.01, unload.path(), &QUIET).unwrap();

@@ -57,8 +57,13 @@ pub struct NewtonReport {
     pub relative_residual: f64,
 }
 
+/// Largest residual of the problem at `q` relative to `F1` (disk 0 included).
+pub fn relative_residual(problem: &StaticProblem, q: &[f64]) -> f64 {
+    relative_residual_of(problem, q, &problem.evaluate(q, false).residual)
+}
+
 /// Largest residual relative to `F1` (forces, moments, and stress `Q_k (1 + eps_k) / A`).
-fn relative_residual(problem: &StaticProblem, q: &[f64], r: &[f64]) -> f64 {
+fn relative_residual_of(problem: &StaticProblem, q: &[f64], r: &[f64]) -> f64 {
     let n = problem.reference().len();
     let scale = problem.load.force_scale();
     let mut worst: f64 = 0.0;
@@ -91,7 +96,7 @@ pub fn solve_increment(
     let mut q = vec![0.0; n];
     let mut eval = problem.evaluate(&q, true);
     pin(&mut eval.residual);
-    let mut relative = relative_residual(problem, &q, &eval.residual);
+    let mut relative = relative_residual_of(problem, &q, &eval.residual);
     let mut factorisations = 0;
     let mut lambda_rel = params.regularisation;
     let report = |outcome, iterations, factorisations, relative| NewtonReport {
@@ -189,7 +194,7 @@ pub fn solve_increment(
             Some((trial, e)) => {
                 q = trial;
                 eval = e;
-                relative = relative_residual(problem, &q, &eval.residual);
+                relative = relative_residual_of(problem, &q, &eval.residual);
                 lambda_rel = (lambda_rel * 0.1).max(params.regularisation);
             }
             None if lambda_rel < 1e-2 => lambda_rel = (lambda_rel * 1000.0).max(1e-10),
