@@ -2,7 +2,7 @@
 //! particle-steps per second (criterion's "elements/s").
 //!
 //! Packings: the N = 1400 states at P* = 0.01 and P* = 1 of `configs/fig3-rr.toml` and
-//! `configs/fig3-norr.toml` (stored in `benches/data/`, made by `cohpack run`), and the same tiled 2 x 2
+//! `configs/fig3-norr.toml` (stored gzipped in `benches/data/`, made by `cohpack run`), and the same tiled 2 x 2
 //! for N = 5600 (a periodic equilibrium tiled is still an equilibrium). Variants: the full model, rolling
 //! resistance off, adhesion off, and a fixed cell: what a scene saves by not having a piece of physics.
 //!
@@ -16,17 +16,21 @@ use std::path::Path;
 
 const STEPS: u64 = 200;
 
+/// Load a gzipped snapshot from `benches/data/`.
 fn load(name: &str) -> Option<Packing> {
+    use std::io::Read;
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("benches/data")
         .join(name);
-    match snapshot::load(&path) {
-        Ok(p) => Some(p),
-        Err(e) => {
-            eprintln!("skipping {name}: {e}");
-            None
-        }
+    let mut json = Vec::new();
+    let read = std::fs::File::open(&path)
+        .and_then(|f| flate2::read::GzDecoder::new(f).read_to_end(&mut json));
+    if let Err(e) = read {
+        eprintln!("skipping {}: {e}", path.display());
+        return None;
     }
+    let data: snapshot::SnapshotData = serde_json::from_slice(&json).ok()?;
+    data.into_packing(&path.display().to_string()).ok()
 }
 
 fn bench_steps(c: &mut Criterion) {
@@ -39,7 +43,7 @@ fn bench_steps(c: &mut Criterion) {
         ("norr", "p1", 1.0),
     ];
     for (series, state, pressure) in cases {
-        let Some(base) = load(&format!("{series}-{state}.json")) else {
+        let Some(base) = load(&format!("{series}-{state}.json.gz")) else {
             continue;
         };
         for tiles in [1usize, 2] {
