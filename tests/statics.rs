@@ -8,6 +8,27 @@ use cohpack::protocol::{gas, Silent};
 use cohpack::statics::assemble::StaticProblem;
 use rand::RngExt;
 
+/// Equal disks (d = a) on a triangular lattice of `nx` by `ny` sites with the given spacing.
+fn triangular_crystal(nx: usize, ny: usize, spacing: f64) -> Packing {
+    let position = (0..nx * ny)
+        .map(|k| {
+            let (row, col) = (k / nx, k % nx);
+            [
+                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
+                (row as f64 + 0.5) / ny as f64,
+            ]
+        })
+        .collect();
+    let cell = cohpack::model::Cell {
+        lengths: [nx as f64 * spacing, ny as f64 * spacing * 3f64.sqrt() / 2.0],
+    };
+    Packing::at_rest(
+        cell,
+        cohpack::model::Grains::from_radii(vec![0.5; nx * ny]),
+        position,
+    )
+}
+
 /// A small aggregated packing with contacts, attractive pairs and springs well inside their caps.
 fn aggregated(law: &LawParams) -> Packing {
     let mut rng = rand_pcg::Pcg64::new(5, 0);
@@ -146,20 +167,7 @@ mod fire {
     fn a_triangular_crystal_relaxes_to_the_analytic_spacing() {
         let law = LawParams::paper(0.005);
         let (nx, ny) = (8usize, 8usize);
-        let d0 = 1.0 - 1e-5;
-        let position = (0..nx * ny)
-            .map(|k| {
-                let (row, col) = (k / nx, k % nx);
-                [
-                    (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                    (row as f64 + 0.5) / ny as f64,
-                ]
-            })
-            .collect();
-        let cell = Cell {
-            lengths: [nx as f64 * d0, ny as f64 * d0 * 3f64.sqrt() / 2.0],
-        };
-        let mut p = Packing::at_rest(cell, Grains::from_radii(vec![0.5; nx * ny]), position);
+        let mut p = super::triangular_crystal(nx, ny, 1.0 - 1e-5);
         let pressure = 2.0;
         let report = fire(law, 1e-8)
             .equilibrate(&mut p, Load::Isotropic { pressure }, &mut Silent)
@@ -258,20 +266,7 @@ mod newton {
     fn newton_compresses_a_crystal_to_the_analytic_spacing_in_a_few_iterations() {
         let law = LawParams::paper(0.005);
         let (nx, ny) = (8usize, 8usize);
-        let d0 = 1.0 - 1e-5;
-        let position = (0..nx * ny)
-            .map(|k| {
-                let (row, col) = (k / nx, k % nx);
-                [
-                    (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                    (row as f64 + 0.5) / ny as f64,
-                ]
-            })
-            .collect();
-        let cell = Cell {
-            lengths: [nx as f64 * d0, ny as f64 * d0 * 3f64.sqrt() / 2.0],
-        };
-        let p = Packing::at_rest(cell, Grains::from_radii(vec![0.5; nx * ny]), position);
+        let p = super::triangular_crystal(nx, ny, 1.0 - 1e-5);
         let pressure = 2.0;
         let problem = StaticProblem::new(law, Load::Isotropic { pressure }, &p, 0.05);
         let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());

@@ -133,35 +133,18 @@ pub fn solve_increment(
             };
             Triplet::new(k, k, v)
         }));
-        let k = match SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets) {
-            Ok(k) => k,
-            Err(e) => {
-                let reason = format!("stiffness assembly failed: {e:?}");
-                return (
-                    q,
-                    report(
-                        Outcome::Diverged { reason },
-                        iteration,
-                        factorisations,
-                        relative,
-                    ),
-                );
-            }
-        };
         factorisations += 1;
-        let lu = match k.sp_lu() {
+        let lu = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
+            .map_err(|e| format!("stiffness assembly failed: {e:?}"))
+            .and_then(|k| {
+                k.sp_lu()
+                    .map_err(|e| format!("LU factorisation failed: {e:?}"))
+            });
+        let lu = match lu {
             Ok(lu) => lu,
-            Err(e) => {
-                let reason = format!("LU factorisation failed: {e:?}");
-                return (
-                    q,
-                    report(
-                        Outcome::Diverged { reason },
-                        iteration,
-                        factorisations,
-                        relative,
-                    ),
-                );
+            Err(reason) => {
+                let outcome = Outcome::Diverged { reason };
+                return (q, report(outcome, iteration, factorisations, relative));
             }
         };
         let rhs = Mat::<f64>::from_fn(n, 1, |r, _| eval.residual[r]);
