@@ -8,30 +8,14 @@
 //!
 //! Run: `cargo bench --bench dynamics_step` (one core: the step is sequential).
 
+mod common;
+
 use cohpack::dynamics::{DynamicsParams, Integrator};
-use cohpack::io::snapshot;
-use cohpack::model::{LawParams, Load, Packing};
+use cohpack::model::{LawParams, Load};
+use common::load;
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
-use std::path::Path;
 
 const STEPS: u64 = 200;
-
-/// Load a gzipped snapshot from `benches/data/`.
-fn load(name: &str) -> Option<Packing> {
-    use std::io::Read;
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("benches/data")
-        .join(name);
-    let mut json = Vec::new();
-    let read = std::fs::File::open(&path)
-        .and_then(|f| flate2::read::GzDecoder::new(f).read_to_end(&mut json));
-    if let Err(e) = read {
-        eprintln!("skipping {}: {e}", path.display());
-        return None;
-    }
-    let data: snapshot::SnapshotData = serde_json::from_slice(&json).ok()?;
-    data.into_packing(&path.display().to_string()).ok()
-}
 
 fn bench_steps(c: &mut Criterion) {
     let mut group = c.benchmark_group("dynamics_step");

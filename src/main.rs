@@ -34,7 +34,8 @@ enum Command {
         /// Continue the run in --out from its last checkpoint.
         #[arg(long)]
         resume: bool,
-        /// The equilibrator: dynamic (the DEM ramp) or fire (FIRE 2.0); same as --set equilibrium.solver=...
+        /// The equilibrator: dynamic (the DEM ramp), static (Newton with relaxation fallback) or fire
+        /// (FIRE 2.0); same as --set equilibrium.solver=...
         #[arg(long)]
         solver: Option<String>,
         /// No progress lines.
@@ -70,6 +71,22 @@ enum Command {
         /// Refuse runs with more degrees of freedom than this (dense eigenvalues cost O(n^3)).
         #[arg(long, default_value_t = 5000)]
         max_dofs: usize,
+    },
+    /// Cross-validate the equilibrators: assemble one sample (dynamics), run the consolidation ramp from
+    /// it with the dynamic and the static solver, re-check every dynamic state statically; writes
+    /// DIR/crossval.csv and DIR/crossval.svg/.png (and the three runs under DIR).
+    Crossval {
+        /// A TOML config (none: the built-in quick scenario).
+        config: Option<PathBuf>,
+        #[arg(long, short)]
+        out: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Continue an interrupted cross-validation in --out.
+        #[arg(long)]
+        resume: bool,
+        #[arg(long, short)]
+        quiet: bool,
     },
     /// Refine every state of a run with damped Newton to a tight tolerance (precise equilibrium):
     /// writes states/state-NNN-refined.json and RUN_DIR/refined.csv.
@@ -178,6 +195,35 @@ fn main() -> Result<()> {
                 )
             })?;
             print_summary(&[s]);
+        }
+        Command::Crossval {
+            config,
+            out,
+            set,
+            resume,
+            quiet,
+        } => {
+            let config = load_config(&config, &set)?;
+            let rows = cohpack::crossval::crossval(
+                &config,
+                &out,
+                &RunOptions {
+                    resume,
+                    progress: !quiet,
+                },
+            )
+            .with_context(|| format!("cross-validation into {}", out.display()))?;
+            let worst = rows.iter().map(|r| r.delta_phi().abs()).fold(0.0, f64::max);
+            let wall = |f: fn(&cohpack::crossval::CrossRow) -> f64| {
+                rows.iter().skip(1).map(f).sum::<f64>()
+            };
+            let (wd, ws) = (wall(|r| r.dynamic.wall_s), wall(|r| r.stat.wall_s));
+            println!(
+                "{}: {} states, largest |Phi_static - Phi_dynamic| = {worst:.4}; consolidation wall time dynamic {wd:.1} s, static {ws:.1} s (x{:.2})",
+                out.join("crossval.csv").display(),
+                rows.len(),
+                wd / ws
+            );
         }
         Command::Refine { run, tol } => {
             for r in cohpack::run::refine_states(&run, tol)? {

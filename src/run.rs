@@ -18,14 +18,19 @@ use crate::io::snapshot::{self, SnapshotData, SnapshotError};
 use crate::io::table::write_csv;
 use crate::model::{Load, Packing};
 use crate::protocol::aggregation::aggregate_chunk;
-use crate::protocol::{gas, plan, Equilibrator, Monitor, PlannedState, Progress, SolverError};
+use crate::protocol::{
+    gas, plan, Equilibrator, Monitor, PlannedState, Progress, SolverCounts, SolverError,
+    StabilitySummary,
+};
+use crate::statics::equilibrator::{StabilityCheck, StaticEquilibrator};
 use crate::statics::fire::FireEquilibrator;
+use crate::statics::stability::Verdict;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Columns of `states.csv`.
-pub const STATE_COLUMNS: [&str; 16] = [
+pub const STATE_COLUMNS: [&str; 24] = [
     "index",
     "stage",
     "p_star",
@@ -42,6 +47,14 @@ pub const STATE_COLUMNS: [&str; 16] = [
     "sim_time",
     "wall_s",
     "cell_aspect",
+    "lowest_eigenvalue",
+    "floppy_modes",
+    "negative_modes",
+    "stability",
+    "stable",
+    "newton_iterations",
+    "factorisations",
+    "relaxations",
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -103,11 +116,17 @@ pub struct StateRow {
     pub sim_time: f64,
     pub wall_s: f64,
     pub cell_aspect: f64,
+    /// The stability check (absent when it was not made).
+    #[serde(default)]
+    pub stability: Option<StabilitySummary>,
+    /// The static solver's counts.
+    #[serde(default)]
+    pub counts: SolverCounts,
 }
 
 impl StateRow {
     fn cells(&self) -> Vec<String> {
-        vec![
+        let mut cells = vec![
             self.index.to_string(),
             self.stage.clone(),
             format!("{:.6}", self.p_star),
@@ -124,7 +143,24 @@ impl StateRow {
             format!("{:.3}", self.sim_time),
             format!("{:.3}", self.wall_s),
             format!("{:.5}", self.cell_aspect),
-        ]
+        ];
+        match &self.stability {
+            Some(st) => cells.extend([
+                format!("{:.6e}", st.lowest_eigenvalue),
+                format!("{}{}", st.floppy_modes, if st.saturated { "+" } else { "" }),
+                st.negative_modes.to_string(),
+                st.verdict.name().to_string(),
+                (st.verdict != Verdict::Unstable).to_string(),
+            ]),
+            None => cells.extend(std::iter::repeat_n(String::new(), 5)),
+        }
+        let c = &self.counts;
+        cells.extend([
+            c.newton_iterations.to_string(),
+            c.factorisations.to_string(),
+            c.relaxations.to_string(),
+        ]);
+        cells
     }
 }
 
@@ -304,6 +340,10 @@ pub fn run_sample(
     let Phase::States { done } = checkpoint.phase else {
         unreachable!("aggregation has ended")
     };
+    let stability_check = StabilityCheck {
+        tolerance: config.equilibrium.stability_tolerance,
+        modes: config.equilibrium.stability_modes,
+    };
     let mut equilibrator: Box<dyn Equilibrator> = match config.equilibrium.solver {
         Solver::Dynamic => Box::new(DynamicEquilibrator {
             law,
@@ -319,6 +359,16 @@ pub fn run_sample(
             tolerance: config.equilibrium.tolerance,
             check_interval: config.equilibrium.check_interval,
         }),
+        Solver::Static => Box::new(StaticEquilibrator {
+            law,
+            params: config.statics,
+            dynamics: config.dynamics,
+            fire: config.fire,
+            stability: stability_check,
+            tolerance: config.equilibrium.tolerance,
+            check_interval: config.equilibrium.check_interval,
+            max_time: config.equilibrium.max_time,
+        }),
     };
     for (index, planned) in states.iter().enumerate().skip(done) {
         log.stage(
@@ -326,13 +376,14 @@ pub fn run_sample(
             Some(planned.pressure),
         );
         let t0 = Instant::now();
-        let report = equilibrator.equilibrate(
-            &mut packing,
-            Load::Isotropic {
-                pressure: planned.pressure,
-            },
-            &mut log,
-        )?;
+        let load = Load::Isotropic {
+            pressure: planned.pressure,
+        };
+        let mut report = equilibrator.equilibrate(&mut packing, load, &mut log)?;
+        if report.stability.is_none() && config.equilibrium.stability_check {
+            let st = stability_check.run(&law, &packing, load);
+            report.stability = Some(crate::statics::equilibrator::summary(&st));
+        }
         let row = StateRow {
             index,
             stage: planned.stage.name().to_string(),
@@ -350,6 +401,8 @@ pub fn run_sample(
             sim_time: report.simulated_time,
             wall_s: t0.elapsed().as_secs_f64(),
             cell_aspect: packing.cell.lengths[0] / packing.cell.lengths[1],
+            stability: report.stability,
+            counts: report.counts,
         };
         log.line(&format!(
             "{} P* = {:.4}: Phi = {:.4}, z = {:.3}, residual {:.2e} F1, {}, {:.1} T0, {:.1} s",
@@ -640,27 +693,56 @@ pub fn run_unloading(
                     pressure,
                 })
                 .collect();
-        create_dir(&out.join("states"))?;
-        snapshot::write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
-        write_checkpoint(
-            &out.join("checkpoint.json"),
-            &Checkpoint {
-                format: "cohpack-checkpoint".into(),
-                phase: Phase::States { done: 0 },
-                aggregation_steps: 0,
-                aggregation_wall_s: 0.0,
-                rows: Vec::new(),
-                packing: SnapshotData::from_packing(&packing),
-                plan: Some(states),
-            },
-        )?;
+        return run_plan(&config, &packing, states, out, options);
     } else if !options.resume {
         return Err(RunError::Exists {
             dir: out.display().to_string(),
         });
     }
+    resume_plan(&config, out, options)
+}
+
+/// Start a run of the states `plan` from `packing` into `out` (no gas, no aggregation), with `config`.
+/// A run in `out` already is refused unless `options.resume`, and then continued.
+pub fn run_plan(
+    config: &Config,
+    packing: &Packing,
+    plan: Vec<PlannedState>,
+    out: &Path,
+    options: &RunOptions,
+) -> Result<SampleSummary, RunError> {
+    if out.join("checkpoint.json").exists() {
+        if !options.resume {
+            return Err(RunError::Exists {
+                dir: out.display().to_string(),
+            });
+        }
+        return resume_plan(config, out, options);
+    }
+    create_dir(&out.join("states"))?;
+    snapshot::write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
+    write_checkpoint(
+        &out.join("checkpoint.json"),
+        &Checkpoint {
+            format: "cohpack-checkpoint".into(),
+            phase: Phase::States { done: 0 },
+            aggregation_steps: 0,
+            aggregation_wall_s: 0.0,
+            rows: Vec::new(),
+            packing: SnapshotData::from_packing(packing),
+            plan: Some(plan),
+        },
+    )?;
+    resume_plan(config, out, options)
+}
+
+fn resume_plan(
+    config: &Config,
+    out: &Path,
+    options: &RunOptions,
+) -> Result<SampleSummary, RunError> {
     run_sample(
-        &config,
+        config,
         0,
         out,
         &RunOptions {
@@ -719,11 +801,7 @@ pub fn refine_states(dir: &Path, tolerance: f64) -> Result<Vec<RefinedState>, Ru
         out.push(RefinedState {
             index: row.index,
             p_star: row.p_star,
-            outcome: match &report.outcome {
-                Outcome::Converged => "converged".to_string(),
-                Outcome::Stalled { reason } => format!("stalled: {reason}"),
-                Outcome::Diverged { reason } => format!("diverged: {reason}"),
-            },
+            outcome: report.outcome.to_string(),
             iterations: report.iterations,
             residual_before: before,
             residual_after: report.relative_residual,

@@ -186,6 +186,8 @@ fn a_summary_sets_runs_beside_the_reference_and_draws_the_curves() {
         sim_time: 1.0,
         wall_s: 2.0,
         cell_aspect: 1.0,
+        stability: None,
+        counts: Default::default(),
     };
     let mut config = Config::default();
     config.law.mu_r = 0.25;

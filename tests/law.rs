@@ -5,7 +5,7 @@ use approx::assert_relative_eq;
 use cohpack::model::forces::{compute_forces, ForceState};
 use cohpack::model::law::{
     adhesive_normal_force, contact_force, distant_normal_force, elastic_normal_force,
-    normal_potential, ContactHistory, LawParams, PairIncrement,
+    normal_potential, ContactHistory, LawParams, PairIncrement, Tangent,
 };
 use cohpack::model::neighbors::NeighborList;
 use cohpack::model::{Cell, Grains, Packing};
@@ -310,9 +310,18 @@ fn the_static_pair_jacobian_matches_finite_differences() {
             tangential_force: ft,
             rolling_moment: g,
         });
-        let r = pair_response(&law, l, l_ref, radii, dtheta, history).unwrap();
+        let r = pair_response(&law, l, l_ref, radii, dtheta, history, Tangent::Consistent).unwrap();
         let values = |x: [f64; 4]| {
-            let q = pair_response(&law, [x[0], x[1]], l_ref, radii, [x[2], x[3]], history).unwrap();
+            let q = pair_response(
+                &law,
+                [x[0], x[1]],
+                l_ref,
+                radii,
+                [x[2], x[3]],
+                history,
+                Tangent::Consistent,
+            )
+            .unwrap();
             [q.force[0], q.force[1], q.torque_i, q.torque_j]
         };
         let x0 = [l[0], l[1], dtheta[0], dtheta[1]];

@@ -163,3 +163,50 @@ fn a_resumed_run_gives_the_same_bits_as_an_uninterrupted_one() {
         .to_string();
     assert!(e.contains("law.mu"), "{e}");
 }
+
+/// The cross-validation: one assembled state, the ramp with both solvers, every state in equilibrium
+/// with both, the curves close, the static states checked stable, the table and the figure written.
+#[test]
+fn crossval_runs_both_solvers_from_one_assembled_state() {
+    use cohpack::crossval::{crossval, CROSSVAL_COLUMNS};
+    let dir = tempfile::tempdir().unwrap();
+    let rows = crossval(&small_config(&[]), dir.path(), &QUIET).unwrap();
+    assert_eq!(rows.len(), 6);
+    assert_eq!(rows[0].delta_phi(), 0.0);
+    for r in &rows {
+        assert!(r.dynamic.equilibrium && r.stat.equilibrium, "{r:?}");
+        assert!(r.delta_phi().abs() < 0.03, "{r:?}");
+        assert!(r.static_residual_of_dynamic < 1e-3, "{r:?}");
+        let st = r
+            .stat
+            .stability
+            .expect("the static solver checks every state");
+        assert_ne!(
+            st.verdict,
+            cohpack::statics::stability::Verdict::Unstable,
+            "{r:?}"
+        );
+    }
+    assert!(rows[1..]
+        .iter()
+        .all(|r| r.stat.counts.newton_iterations > 0));
+    let (header, table) = read_csv(&dir.path().join("crossval.csv")).unwrap();
+    assert_eq!(header, CROSSVAL_COLUMNS.to_vec());
+    assert_eq!(table.len(), 6);
+    for f in [
+        "crossval.svg",
+        "crossval.png",
+        "static/states.csv",
+        "dynamic/states.csv",
+    ] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    // The static run's table carries the stability and the solver's counts.
+    let (header, table) = read_csv(&dir.path().join("static/states.csv")).unwrap();
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    for row in &table {
+        assert!(!row[col("lowest_eigenvalue")].is_empty());
+        assert!(row[col("stable")] == "true", "{row:?}");
+        assert!(row[col("factorisations")].parse::<u64>().unwrap() > 0);
+    }
+}

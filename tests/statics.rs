@@ -195,7 +195,17 @@ mod fire {
 
 mod stability {
     use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
-    use cohpack::statics::stability::{dense_stability, Verdict};
+    use cohpack::statics::stability::{
+        dense_stability, sparse_stability, StabilityReport, Verdict,
+    };
+
+    /// The dense and the sparse route on the same state.
+    fn both(law: &LawParams, p: &Packing) -> [StabilityReport; 2] {
+        [
+            dense_stability(law, p, Load::FixedCell, 1e-9, 6),
+            sparse_stability(law, p, Load::FixedCell, 1e-9, 6),
+        ]
+    }
 
     fn crystal(extra_rattler: bool) -> Packing {
         let (nx, ny) = (6usize, 6usize);
@@ -228,17 +238,19 @@ mod stability {
     #[test]
     fn a_compressed_crystal_is_stable() {
         let law = LawParams::paper(0.005);
-        let r = dense_stability(&law, &crystal(false), Load::FixedCell, 1e-9, 4);
-        assert_eq!(r.verdict, Verdict::Stable, "{r:?}");
-        assert!(r.lowest[0] > 0.0);
+        for r in both(&law, &crystal(false)) {
+            assert_eq!(r.verdict, Verdict::Stable, "{r:?}");
+            assert!(r.lowest[0] > 0.0);
+        }
     }
 
     #[test]
     fn a_rattler_makes_a_state_marginal() {
         let law = LawParams::paper(0.005);
-        let r = dense_stability(&law, &crystal(true), Load::FixedCell, 1e-9, 4);
-        assert_eq!(r.verdict, Verdict::Marginal, "{r:?}");
-        assert_eq!(r.floppy_modes, 3, "{r:?}");
+        for r in both(&law, &crystal(true)) {
+            assert_eq!(r.verdict, Verdict::Marginal, "{r:?}");
+            assert_eq!(r.floppy_modes, 3, "{r:?}");
+        }
     }
 
     #[test]
@@ -250,9 +262,38 @@ mod stability {
             grains,
             vec![[0.4, 0.5], [0.4 + (1.0 + 5e-4) / 10.0, 0.5]],
         );
-        let r = dense_stability(&law, &p, Load::FixedCell, 1e-9, 4);
-        assert_eq!(r.verdict, Verdict::Unstable, "{r:?}");
-        assert_eq!(r.negative_modes, 1, "{r:?}");
+        for r in both(&law, &p) {
+            assert_eq!(r.verdict, Verdict::Unstable, "{r:?}");
+            assert_eq!(r.negative_modes, 1, "{r:?}");
+        }
+    }
+
+    /// Shift-invert Lanczos finds the same lowest eigenvalues as the dense spectrum, on an aggregate
+    /// (contacts, attractive pairs, a negative mode) under imposed stress.
+    #[test]
+    fn the_sparse_lowest_eigenvalues_are_the_dense_ones() {
+        let law = LawParams::paper(0.005);
+        let p = super::aggregated(&law);
+        let load = Load::Isotropic { pressure: 0.01 };
+        let dense = dense_stability(&law, &p, load, 1e-9, 6);
+        let sparse = sparse_stability(&law, &p, load, 1e-9, 6);
+        assert_eq!(sparse.lowest.len(), 6, "{sparse:?}");
+        assert!(
+            (sparse.largest - dense.largest).abs() < 0.05 * dense.largest,
+            "{} vs {}",
+            sparse.largest,
+            dense.largest
+        );
+        for (s, d) in sparse.lowest.iter().zip(&dense.lowest) {
+            assert!(
+                (s - d).abs() < 1e-6 * dense.largest,
+                "{sparse:?}\n{dense:?}"
+            );
+        }
+        assert_eq!(sparse.verdict, dense.verdict);
+        assert_eq!(sparse.negative_modes.min(6), dense.negative_modes.min(6));
+        let mode = sparse.lowest_mode.expect("eigenvector");
+        assert_eq!(mode.len(), 3 * p.len() + 2);
     }
 }
 
@@ -304,5 +345,131 @@ mod newton {
             law.rest_gap(),
             max_relative = 1e-9
         );
+    }
+}
+
+mod equilibrator {
+    use approx::assert_relative_eq;
+    use cohpack::dynamics::DynamicsParams;
+    use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
+    use cohpack::protocol::{Equilibrator, Silent};
+    use cohpack::statics::assemble::StaticProblem;
+    use cohpack::statics::equilibrator::{StabilityCheck, StaticEquilibrator, StaticParams};
+    use cohpack::statics::newton::{solve_increment, NewtonParams, Outcome};
+    use cohpack::statics::stability::Verdict;
+
+    fn equilibrator(law: LawParams, tolerance: f64) -> StaticEquilibrator {
+        StaticEquilibrator {
+            law,
+            params: StaticParams::default(),
+            dynamics: DynamicsParams::default(),
+            fire: Default::default(),
+            stability: StabilityCheck {
+                tolerance: 1e-9,
+                modes: 6,
+            },
+            tolerance,
+            check_interval: 200,
+            max_time: 500.0,
+        }
+    }
+
+    /// An elastic step is Newton's alone: no relaxation, the analytic spacing, a stable state.
+    #[test]
+    fn a_crystal_is_compressed_by_newton_alone() {
+        let law = LawParams::paper(0.005);
+        let (nx, ny) = (8usize, 8usize);
+        let mut p = super::triangular_crystal(nx, ny, 1.0 - 1e-5);
+        let pressure = 2.0;
+        let r = equilibrator(law, 1e-10)
+            .equilibrate(&mut p, Load::Isotropic { pressure }, &mut Silent)
+            .unwrap();
+        assert!(r.equilibrium, "{r:?}");
+        assert_eq!(r.counts.relaxations, 0, "{r:?}");
+        assert!(r.counts.newton_iterations <= 10, "{r:?}");
+        assert_eq!(r.stability.unwrap().verdict, Verdict::Stable, "{r:?}");
+        let mut d = 1.0;
+        for _ in 0..50 {
+            d = 1.0 - (pressure * d / 3f64.sqrt() + 1.0) / law.normal_stiffness;
+        }
+        assert_relative_eq!(p.cell.lengths[0] / nx as f64, d, max_relative = 1e-10);
+        assert_relative_eq!(r.pressure, pressure, max_relative = 1e-9);
+    }
+
+    /// A loose aggregate under pressure has no equilibrium near its start: Newton stalls, the relaxation
+    /// carries it through the rearrangement, Newton ends it at the tolerance, and the state is checked.
+    #[test]
+    fn an_aggregate_is_equilibrated_through_relaxation_and_newton() {
+        let law = LawParams::paper(0.005);
+        let mut p = super::aggregated(&law);
+        let load = Load::Isotropic { pressure: 0.05 };
+        let r = equilibrator(law, 1e-6)
+            .equilibrate(&mut p, load, &mut Silent)
+            .unwrap();
+        assert!(r.equilibrium, "{r:?}");
+        assert!(r.residuals.relative() < 1e-6, "{r:?}");
+        assert!(
+            r.counts.relaxations >= 1 && r.counts.newton_iterations >= 1,
+            "{r:?}"
+        );
+        let st = r.stability.expect("checked");
+        assert!(st.lowest_eigenvalue.is_finite(), "{st:?}");
+        // The state handed back is the one measured: the static residual agrees.
+        let problem = StaticProblem::new(law, load, &p, 0.0);
+        let again =
+            cohpack::statics::newton::relative_residual(&problem, &vec![0.0; problem.dofs()]);
+        assert!(again < 1e-6, "{again}");
+    }
+
+    /// Singular (a free disk: three zero modes) and indefinite (a pair in the attractive range) tangents
+    /// end in a named outcome with a finite residual, never NaN.
+    #[test]
+    fn singular_and_indefinite_tangents_end_in_named_outcomes() {
+        let law = LawParams::paper(0.005);
+        // A crystal with a far free disk, under pressure.
+        let (nx, ny) = (6usize, 6usize);
+        let mut p = super::triangular_crystal(nx, ny, 1.0 - 1e-5);
+        let l = p.cell.lengths;
+        p.cell.lengths[0] += 4.0;
+        for s in &mut p.position {
+            s[0] *= l[0] / p.cell.lengths[0];
+        }
+        p.position.push([(l[0] + 2.0) / p.cell.lengths[0], 0.5]);
+        let mut radius = p.grains.radius.clone();
+        radius.push(0.4);
+        let p = Packing::at_rest(p.cell, Grains::from_radii(radius), p.position.clone());
+        let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
+        let (_, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
+        assert!(report.relative_residual.is_finite(), "{report:?}");
+        assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
+        // Two disks in the attractive range: the tangent is indefinite.
+        let pair = Packing::at_rest(
+            Cell::square(10.0),
+            Grains::from_radii(vec![0.5, 0.5]),
+            vec![[0.4, 0.5], [0.4 + (1.0 + 5e-4) / 10.0, 0.5]],
+        );
+        let problem = StaticProblem::new(law, Load::FixedCell, &pair, 0.05);
+        let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
+        assert!(report.relative_residual.is_finite(), "{report:?}");
+        assert!(q.iter().all(|x| x.is_finite()));
+        match report.outcome {
+            Outcome::Converged => {
+                // Where it converges, it is at an equilibrium: the bonded rest gap, or apart, out of
+                // range (no force at all).
+                let s = problem.packing_at(&q);
+                let l = s.cell.branch(s.position[0], s.position[1]);
+                let gap = (l[0] * l[0] + l[1] * l[1]).sqrt() - 1.0;
+                let bonded = (gap - law.rest_gap()).abs() < 1e-9;
+                assert!(bonded || gap >= law.adhesion_range - 1e-12, "{gap}");
+            }
+            Outcome::Stalled { .. } | Outcome::Moved { .. } | Outcome::Diverged { .. } => {}
+        }
+        // The equilibrator brings it to an equilibrium that is not unstable.
+        let mut pair = pair;
+        let r = equilibrator(law, 1e-8)
+            .equilibrate(&mut pair, Load::FixedCell, &mut Silent)
+            .unwrap();
+        assert!(r.equilibrium, "{r:?}");
+        assert_ne!(r.stability.unwrap().verdict, Verdict::Unstable, "{r:?}");
     }
 }

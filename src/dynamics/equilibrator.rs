@@ -49,6 +49,8 @@ impl Equilibrator for DynamicEquilibrator {
             simulated_time: packing.time - start,
             pressure: pressure(&it.stress(packing)),
             contacts: it.forces.contacts,
+            counts: Default::default(),
+            stability: None,
         })
     }
 }

@@ -6,6 +6,7 @@
 
 use crate::dynamics::DynamicsParams;
 use crate::model::LawParams;
+use crate::statics::equilibrator::StaticParams;
 use crate::statics::fire::FireParams;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -159,6 +160,13 @@ pub struct EquilibriumConfig {
     pub max_time: f64,
     /// Which equilibrator brings each state to equilibrium.
     pub solver: Solver,
+    /// Check the stability of every state (lowest eigenvalues of the symmetric tangent stiffness,
+    /// `statics::stability`); the static solver always does.
+    pub stability_check: bool,
+    /// Eigenvalues within `stability_tolerance lambda_max` of zero count as floppy modes.
+    pub stability_tolerance: f64,
+    /// How many of the lowest eigenvalues are computed.
+    pub stability_modes: usize,
 }
 
 /// The equilibrators a run can use.
@@ -170,6 +178,8 @@ pub enum Solver {
     Dynamic,
     /// FIRE 2.0 relaxation (statics).
     Fire,
+    /// Damped Newton on the sparse stiffness, with a relaxation where Newton stalls (statics).
+    Static,
 }
 
 impl Default for EquilibriumConfig {
@@ -179,6 +189,9 @@ impl Default for EquilibriumConfig {
             check_interval: 200,
             max_time: 5000.0,
             solver: Solver::Dynamic,
+            stability_check: true,
+            stability_tolerance: 1e-9,
+            stability_modes: 6,
         }
     }
 }
@@ -219,6 +232,7 @@ pub struct Config {
     pub dynamics: DynamicsParams,
     pub equilibrium: EquilibriumConfig,
     pub fire: FireParams,
+    pub statics: StaticParams,
     pub protocol: ProtocolConfig,
 }
 
@@ -392,6 +406,34 @@ impl Config {
             "an integer >= 1",
             |x| x >= 1.0,
         )?;
+        check(
+            "equilibrium.stability_tolerance",
+            e.stability_tolerance,
+            "a finite number in (0, 1)",
+            |x| x > 0.0 && x < 1.0,
+        )?;
+        check(
+            "equilibrium.stability_modes",
+            e.stability_modes as f64,
+            "an integer >= 1",
+            |x| x >= 1.0,
+        )?;
+        let st = &self.statics;
+        check(
+            "statics.newton_iterations",
+            st.newton_iterations as f64,
+            "an integer >= 1",
+            |x| x >= 1.0,
+        )?;
+        for (key, value) in [
+            ("statics.max_step", st.max_step),
+            ("statics.margin", st.margin),
+            ("statics.relaxation_time", st.relaxation_time),
+            ("statics.max_relaxation_time", st.max_relaxation_time),
+            ("statics.handoff", st.handoff),
+        ] {
+            check(key, value, "a finite number > 0", |x| x > 0.0)?;
+        }
         let p = &self.protocol;
         check(
             "protocol.assembly_pressure",

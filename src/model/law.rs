@@ -222,6 +222,16 @@ pub struct PairResponse {
     pub jacobian: [[f64; 4]; 4],
 }
 
+/// Which derivative of the tangential force and the rolling moment a [`PairResponse`] carries.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Tangent {
+    /// The exact derivative of the return mapping (the cap's slope where the spring slides).
+    Consistent,
+    /// The elastic springs' stiffness everywhere, sliding or not: not the Jacobian where a spring
+    /// slides, but never singular there (the "initial stiffness" of incremental plasticity).
+    Elastic,
+}
+
 /// The static response of one pair (see [`PairResponse`]); `None` beyond the interaction range.
 pub fn pair_response(
     p: &LawParams,
@@ -230,6 +240,7 @@ pub fn pair_response(
     radii: [f64; 2],
     dtheta: [f64; 2],
     history_ref: Option<ContactHistory>,
+    tangent: Tangent,
 ) -> Option<PairResponse> {
     let d = (l[0] * l[0] + l[1] * l[1]).sqrt();
     let gap = d - radii[0] - radii[1];
@@ -304,7 +315,7 @@ pub fn pair_response(
     let trial_t =
         start.tangential_force - p.tangential_stiffness * increment.tangential_displacement;
     // A spring exactly at its cap is on the sliding branch (the tangent if it is loaded further).
-    let sliding = trial_t.abs() >= p.friction * elastic;
+    let sliding = tangent == Tangent::Consistent && trial_t.abs() >= p.friction * elastic;
     let d_ft: [f64; 4] = std::array::from_fn(|k| {
         if sliding {
             trial_t.signum() * p.friction * d_elastic[k]
@@ -314,7 +325,7 @@ pub fn pair_response(
     });
     let d_gamma: [f64; 4] = if rolling {
         let trial_r = start.rolling_moment - p.rolling_stiffness * increment.relative_rotation;
-        if trial_r.abs() >= p.rolling_friction * elastic {
+        if tangent == Tangent::Consistent && trial_r.abs() >= p.rolling_friction * elastic {
             std::array::from_fn(|k| trial_r.signum() * p.rolling_friction * d_elastic[k])
         } else {
             [0.0, 0.0, p.rolling_stiffness, -p.rolling_stiffness]

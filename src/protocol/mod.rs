@@ -24,6 +24,39 @@ pub struct EquilibriumReport {
     pub pressure: f64,
     /// Closed contacts of the final state.
     pub contacts: usize,
+    /// The static solver's own counts (zero for the dynamics).
+    pub counts: SolverCounts,
+    /// The stability check of the final state, when the solver made one.
+    pub stability: Option<StabilitySummary>,
+}
+
+/// What a static solver did to reach a state.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct SolverCounts {
+    pub newton_iterations: u64,
+    pub factorisations: u64,
+    /// Relaxations (dynamics or FIRE) run because Newton stalled or found an unstable state.
+    pub relaxations: u64,
+    /// Unstable equilibria found (and pushed off along their lowest mode).
+    pub unstable: u64,
+}
+
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(<Option<f64> as serde::Deserialize>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// The stability of a state (see [`crate::statics::stability`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+pub struct StabilitySummary {
+    /// Lowest eigenvalue of the symmetric part of the tangent stiffness (units of `F0 / a`); NaN when
+    /// it could not be computed (written `null` in JSON).
+    #[serde(deserialize_with = "null_as_nan")]
+    pub lowest_eigenvalue: f64,
+    pub floppy_modes: usize,
+    pub negative_modes: usize,
+    pub verdict: crate::statics::stability::Verdict,
+    /// The mode counts are lower bounds.
+    pub saturated: bool,
 }
 
 /// Progress of a long computation, for display.

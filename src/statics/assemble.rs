@@ -24,10 +24,10 @@
 //! external-load term `dQ_1/d eps_2 = dQ_2/d eps_1 = -sigma_ext A_ref`). On the sliding branch it is not
 //! symmetric.
 
-use crate::model::law::{pair_response, ContactHistory, LawParams};
+use crate::model::law::{pair_response, ContactHistory, LawParams, Tangent};
 use crate::model::neighbors::candidate_pairs;
 use crate::model::{Contact, Load, Packing};
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::{Pair, SparseColMat, Triplet};
 
 /// A pair that can interact during the increment.
 #[derive(Clone, Copy, Debug)]
@@ -48,10 +48,12 @@ pub struct StaticProblem {
     pub margin: f64,
 }
 
-/// Residual (and optionally the stiffness triplets) at one point.
+/// Residual (and optionally the stiffness) at one point.
 pub struct Evaluation {
     pub residual: Vec<f64>,
-    pub stiffness: Vec<Triplet<usize, usize, f64>>,
+    /// Values of `K = -dR/dq` aligned with [`StaticProblem::pattern`] (duplicates to be summed); empty
+    /// when the stiffness was not asked for.
+    pub stiffness: Vec<f64>,
     /// History of the closed contacts at this point, sorted.
     pub contacts: Vec<Contact>,
 }
@@ -111,8 +113,59 @@ impl StaticProblem {
         &self.reference
     }
 
-    /// Residual at `q`, with the stiffness triplets if asked.
+    /// Local degrees of freedom of a pair: `u_i, theta_i, u_j, theta_j` and, under imposed stress, the
+    /// two cell strains.
+    fn local_dofs(&self, i: usize, j: usize) -> ([usize; 8], usize) {
+        let n = self.reference.len();
+        let dofs = [
+            3 * i,
+            3 * i + 1,
+            3 * i + 2,
+            3 * j,
+            3 * j + 1,
+            3 * j + 2,
+            3 * n,
+            3 * n + 1,
+        ];
+        (dofs, if self.has_cell_dofs() { 8 } else { 6 })
+    }
+
+    /// The (row, column) of every stiffness value that [`StaticProblem::evaluate`] returns, in order:
+    /// the full local block of every pair of the list (zeros where a pair is out of range), then the
+    /// two external-load entries of the cell. The pattern is fixed for the problem, so a symbolic
+    /// factorisation holds for the whole increment whatever contacts open or close.
+    pub fn pattern(&self) -> Vec<Pair<usize, usize>> {
+        let mut out = Vec::new();
+        for pair in &self.pairs {
+            let (dofs, local) = self.local_dofs(pair.i, pair.j);
+            for &col in &dofs[..local] {
+                for &row in &dofs[..local] {
+                    out.push(Pair { row, col });
+                }
+            }
+        }
+        if self.has_cell_dofs() {
+            let n = self.reference.len();
+            out.push(Pair {
+                row: 3 * n,
+                col: 3 * n + 1,
+            });
+            out.push(Pair {
+                row: 3 * n + 1,
+                col: 3 * n,
+            });
+        }
+        out
+    }
+
+    /// Residual at `q`, with the stiffness `K = -dR/dq` if asked.
     pub fn evaluate(&self, q: &[f64], with_stiffness: bool) -> Evaluation {
+        self.evaluate_with(q, with_stiffness, Tangent::Consistent)
+    }
+
+    /// Residual at `q`, with the stiffness of the given kind if asked ([`Tangent::Elastic`]: sliding
+    /// springs keep their elastic stiffness, not the exact Jacobian).
+    pub fn evaluate_with(&self, q: &[f64], with_stiffness: bool, tangent: Tangent) -> Evaluation {
         let n = self.reference.len();
         let cell = self.has_cell_dofs();
         let eps = if cell {
@@ -132,6 +185,7 @@ impl StaticProblem {
                 pair.l_ref[1] + q[3 * j + 1] - q[3 * i + 1],
             ];
             let l = [stretch[0] * w[0], stretch[1] * w[1]];
+            let (_, local) = self.local_dofs(i, j);
             let Some(r) = pair_response(
                 &self.law,
                 l,
@@ -139,7 +193,11 @@ impl StaticProblem {
                 [radius[i], radius[j]],
                 [q[3 * i + 2], q[3 * j + 2]],
                 pair.history_ref,
+                tangent,
             ) else {
+                if with_stiffness {
+                    stiffness.extend(std::iter::repeat_n(0.0, local * local));
+                }
                 continue;
             };
             if let Some(history) = r.history {
@@ -163,48 +221,33 @@ impl StaticProblem {
             if !with_stiffness {
                 continue;
             }
-            // Local dofs: u_i (2), theta_i, u_j (2), theta_j, eps (2).
-            let dofs: [usize; 8] = [
-                3 * i,
-                3 * i + 1,
-                3 * i + 2,
-                3 * j,
-                3 * j + 1,
-                3 * j + 2,
-                3 * n,
-                3 * n + 1,
-            ];
-            let local = if cell { 8 } else { 6 };
             // G = d(F_x, F_y, T_i, T_j) / d(local dofs) by the chain rule through l = D w.
             let jac = r.jacobian;
-            let mut g = [[0.0; 8]; 4];
-            for (a, row) in g.iter_mut().enumerate() {
+            // Stored by local dof: g[c][a] = d(F_x, F_y, T_i, T_j)_a / d(dof c).
+            let mut g = [[0.0; 4]; 8];
+            for a in 0..4 {
                 for b in 0..2 {
-                    row[b] = -jac[a][b] * stretch[b];
-                    row[3 + b] = jac[a][b] * stretch[b];
-                    row[6 + b] = jac[a][b] * w[b];
+                    g[b][a] = -jac[a][b] * stretch[b];
+                    g[3 + b][a] = jac[a][b] * stretch[b];
+                    g[6 + b][a] = jac[a][b] * w[b];
                 }
-                row[2] = jac[a][2];
-                row[5] = jac[a][3];
+                g[2][a] = jac[a][2];
+                g[5][a] = jac[a][3];
             }
             // dR_local / d(local dofs); K = -dR/dq.
-            for c in 0..local {
+            for (c, gc) in g.iter().enumerate().take(local) {
                 let column = [
-                    -g[0][c],
-                    -g[1][c],
-                    g[2][c],
-                    g[0][c],
-                    g[1][c],
-                    g[3][c],
+                    -gc[0],
+                    -gc[1],
+                    gc[2],
+                    gc[0],
+                    gc[1],
+                    gc[3],
                     // Q_k = F_k w_k.
-                    g[0][c] * w[0] + f[0] * dw(c, 0),
-                    g[1][c] * w[1] + f[1] * dw(c, 1),
+                    gc[0] * w[0] + f[0] * dw(c, 0),
+                    gc[1] * w[1] + f[1] * dw(c, 1),
                 ];
-                for (row, value) in column.iter().enumerate().take(local) {
-                    if *value != 0.0 {
-                        stiffness.push(Triplet::new(dofs[row], dofs[c], -value));
-                    }
-                }
+                stiffness.extend(column[..local].iter().map(|value| -value));
             }
         }
         if let (true, Some(target)) = (cell, self.load.target_stress()) {
@@ -213,8 +256,8 @@ impl StaticProblem {
             residual[3 * n] -= target[0] * area_ref * stretch[1];
             residual[3 * n + 1] -= target[1] * area_ref * stretch[0];
             if with_stiffness {
-                stiffness.push(Triplet::new(3 * n, 3 * n + 1, target[0] * area_ref));
-                stiffness.push(Triplet::new(3 * n + 1, 3 * n, target[1] * area_ref));
+                stiffness.push(target[0] * area_ref);
+                stiffness.push(target[1] * area_ref);
             }
         }
         contacts.sort_by_key(|c| (c.i, c.j));
@@ -229,8 +272,13 @@ impl StaticProblem {
     pub fn stiffness(&self, q: &[f64]) -> SparseColMat<usize, f64> {
         let e = self.evaluate(q, true);
         let n = self.dofs();
-        SparseColMat::try_new_from_triplets(n, n, &e.stiffness)
-            .expect("indices are within the matrix")
+        let triplets: Vec<Triplet<usize, usize, f64>> = self
+            .pattern()
+            .iter()
+            .zip(&e.stiffness)
+            .map(|(p, &v)| Triplet::new(p.row, p.col, v))
+            .collect();
+        SparseColMat::try_new_from_triplets(n, n, &triplets).expect("indices are within the matrix")
     }
 
     /// The packing at `q`: positions, rotations, cell, and the contact history of the increment.

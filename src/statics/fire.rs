@@ -251,6 +251,8 @@ impl Equilibrator for FireEquilibrator {
             simulated_time: 0.0,
             pressure: pressure(&forces.virial.map(|x| x / packing.cell.area())),
             contacts: forces.contacts,
+            counts: Default::default(),
+            stability: None,
         })
     }
 }

@@ -6,6 +6,7 @@
 //! check.
 
 pub mod assemble;
+pub mod equilibrator;
 pub mod fire;
 pub mod newton;
 pub mod stability;

@@ -1,21 +1,35 @@
-//! Damped Newton on one load increment (first version).
+//! Damped Newton on one load increment.
 //!
-//! Solves `R(q) = 0` for the residual of [`super::assemble`]: each iteration factorises the tangent
-//! `K + lambda I` (sparse LU from faer, since `K` is not symmetric on the sliding branch; `lambda` a small
-//! Levenberg regularisation that grows when a step fails), takes the step `dq = (K + lambda I)^-1 R`,
-//! limits its largest component to `max_step`, and backtracks on the merit `|R|^2` until it decreases.
-//! The two global translations are removed by pinning the translation of disk 0.
+//! Solves `R(q) = 0` for the residual of [`super::assemble`] by Levenberg-Marquardt-damped Newton: each
+//! iteration factorises `K + lambda diag|K|` (Marquardt's scaling: every degree of freedom damped by its
+//! own diagonal stiffness, so forces, moments and cell strains alike; sparse LU from faer, since `K` is
+//! not symmetric on the sliding branch), takes the step `dq = (K + lambda diag|K|)^-1 R`, limits its
+//! largest component to `max_step`, and backtracks on the merit `|R|^2` (a few halvings). A full step
+//! lowers `lambda` tenfold (towards plain Newton, quadratic convergence), a cut step raises it tenfold, a
+//! failed one a hundredfold (towards small steps along the scaled residual); the run stalls when
+//! `lambda` passes `1e6`. The two global translations are removed by pinning the translation of disk 0;
+//! its force is still checked (it is minus the sum of all the others).
+//!
+//! The sparsity pattern is that of every pair of the increment's list (within the interaction range
+//! plus a margin), fixed for the increment whatever contacts open or close, so the symbolic structure and
+//! the symbolic LU are built once per increment and only the values are refilled at each iteration.
+//! The two cell strains couple to every disk; they are kept out of the sparse factorisation (which they
+//! would make dense: measured 5x slower at N = 400) and eliminated by a bordered solve, the 2 x 2 Schur
+//! complement `K_cc - K_cd A^-1 K_dc` with `A` the disks' block.
 //!
 //! Every ending is named: converged (the criterion of MODEL.md section 5 on `R`), stalled (no step
-//! decreases the merit, or the iteration budget is spent), diverged (a non-finite value, a failed
-//! factorisation, or a move beyond the margin of the increment's pair list). The last good `q` is kept.
-//!
-//! Still to come (issue 3): reuse of the symbolic factorisation while the pattern holds, contact lists
-//! refreshed between increments inside an equilibrator, FIRE as fallback.
+//! decreases the merit, or the iteration budget is spent), moved (a disk went beyond the margin of the
+//! increment's pair list: the caller re-references and goes on), diverged (a non-finite value or a
+//! failed factorisation). The last good `q` is kept. Contacts are created and opened between
+//! iterations by the residual itself (every pair of the list is evaluated at every point); the
+//! equilibrator ([`super::equilibrator`]) refreshes the list between increments and falls back on a
+//! relaxation when Newton stalls.
 
 use super::assemble::StaticProblem;
+use crate::model::law::Tangent as TangentKind;
 use faer::linalg::solvers::Solve;
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
 use faer::Mat;
 use serde::Serialize;
 
@@ -26,8 +40,13 @@ pub struct NewtonParams {
     pub max_step: f64,
     /// Backtracking halvings per iteration.
     pub halvings: usize,
-    /// Initial Levenberg regularisation, relative to the largest diagonal entry of `K`.
+    /// Initial Levenberg-Marquardt damping, relative to each degree of freedom's diagonal stiffness.
     pub regularisation: f64,
+    /// Below this relative residual the exact tangent is used; above it, the elastic one
+    /// ([`TangentKind::Elastic`]: sliding springs keep their stiffness), which is never singular where
+    /// springs slide but converges only linearly. The default (infinity) is the exact tangent always:
+    /// with Marquardt's damping it was as fast or faster on plastic steps of the quick run (N = 400).
+    pub consistent_below: f64,
 }
 
 impl Default for NewtonParams {
@@ -35,8 +54,9 @@ impl Default for NewtonParams {
         NewtonParams {
             max_iterations: 100,
             max_step: 1e-3,
-            halvings: 30,
+            halvings: 4,
             regularisation: 1e-12,
+            consistent_below: f64::INFINITY,
         }
     }
 }
@@ -44,8 +64,29 @@ impl Default for NewtonParams {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum Outcome {
     Converged,
-    Stalled { reason: String },
-    Diverged { reason: String },
+    /// No step decreases the residual, or the iteration budget is spent.
+    Stalled {
+        reason: String,
+    },
+    /// A disk moved beyond the reach of the increment's pair list: re-reference and go on.
+    Moved {
+        reason: String,
+    },
+    /// A non-finite value or a failed factorisation.
+    Diverged {
+        reason: String,
+    },
+}
+
+impl std::fmt::Display for Outcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Outcome::Converged => write!(f, "converged"),
+            Outcome::Stalled { reason } => write!(f, "stalled: {reason}"),
+            Outcome::Moved { reason } => write!(f, "moved: {reason}"),
+            Outcome::Diverged { reason } => write!(f, "diverged: {reason}"),
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -82,8 +123,143 @@ fn relative_residual_of(problem: &StaticProblem, q: &[f64], r: &[f64]) -> f64 {
     worst / scale
 }
 
+/// The merit `|R|^2` of the line search, without disk 0's translation (pinned).
 fn merit(r: &[f64]) -> f64 {
     r.iter().skip(2).map(|x| x * x).sum()
+}
+
+/// The tangent of one increment with its fixed sparsity pattern: the symbolic structure of the disks'
+/// block, the order in which the values fill it, and its symbolic LU, all built once and reused at every
+/// iteration. The two cell strains couple to every disk: kept in the sparse matrix they would make the
+/// LU dense, so they are eliminated by a bordered solve (the 2 x 2 Schur complement).
+struct Tangent {
+    /// Disk degrees of freedom (`3 N`); the cell strains, if any, follow.
+    disks: usize,
+    dofs: usize,
+    pattern: Vec<Pair<usize, usize>>,
+    symbolic: SymbolicSparseColMat<usize>,
+    argsort: Argsort<usize>,
+    lu: Option<SymbolicLu<usize>>,
+    values: Vec<f64>,
+}
+
+/// One factorised tangent: the disks' LU and the cell border.
+struct Factorised {
+    lu: Lu<usize, f64>,
+    /// `K_dc` (disks x cell), `K_cd` (cell x disks), `K_cc`.
+    border: Vec<[f64; 2]>,
+    border_t: Vec<[f64; 2]>,
+    corner: [[f64; 2]; 2],
+}
+
+impl Tangent {
+    fn new(problem: &StaticProblem) -> Result<Self, String> {
+        let dofs = problem.dofs();
+        let disks = 3 * problem.reference().len();
+        let pattern = problem.pattern();
+        let mut block: Vec<Pair<usize, usize>> = pattern
+            .iter()
+            .filter(|p| p.row < disks && p.col < disks)
+            .copied()
+            .collect();
+        block.extend((0..disks).map(|k| Pair { row: k, col: k }));
+        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(disks, disks, &block)
+            .map_err(|e| format!("stiffness pattern: {e:?}"))?;
+        Ok(Tangent {
+            disks,
+            dofs,
+            pattern,
+            symbolic,
+            argsort,
+            lu: None,
+            values: Vec::with_capacity(block.len()),
+        })
+    }
+
+    /// Factorise `K + diag(damping)` with disk 0's translation pinned (identity rows and columns).
+    fn factorise(&mut self, stiffness: &[f64], damping: &[f64]) -> Result<Factorised, String> {
+        let m = self.disks;
+        let mut border = vec![[0.0; 2]; m];
+        let mut border_t = vec![[0.0; 2]; m];
+        let mut corner = [[0.0; 2]; 2];
+        self.values.clear();
+        for (p, &v) in self.pattern.iter().zip(stiffness) {
+            let pinned = p.row < 2 || p.col < 2;
+            match (p.row < m, p.col < m) {
+                (true, true) => self.values.push(if pinned { 0.0 } else { v }),
+                (true, false) if !pinned => border[p.row][p.col - m] += v,
+                (false, true) if !pinned => border_t[p.col][p.row - m] += v,
+                (false, false) => corner[p.row - m][p.col - m] += v,
+                _ => {}
+            }
+        }
+        self.values
+            .extend((0..m).map(|k| if k < 2 { 1.0 } else { damping[k] }));
+        for k in m..self.dofs {
+            corner[k - m][k - m] += damping[k];
+        }
+        let matrix =
+            SparseColMat::new_from_argsort(self.symbolic.clone(), &self.argsort, &self.values)
+                .map_err(|e| format!("stiffness assembly failed: {e:?}"))?;
+        if self.lu.is_none() {
+            let symbolic = SymbolicLu::try_new(matrix.symbolic())
+                .map_err(|e| format!("symbolic LU failed: {e:?}"))?;
+            self.lu = Some(symbolic);
+        }
+        let symbolic = self.lu.clone().expect("set above");
+        let lu = Lu::try_new_with_symbolic(symbolic, matrix.as_ref())
+            .map_err(|e| format!("LU factorisation failed: {e:?}"))?;
+        Ok(Factorised {
+            lu,
+            border,
+            border_t,
+            corner,
+        })
+    }
+}
+
+impl Factorised {
+    /// Solve `(K + damping) dq = rhs` (disk 0's translation rows of `rhs` ignored).
+    fn solve(&self, rhs: &[f64]) -> Vec<f64> {
+        let m = self.border.len();
+        let cells = rhs.len() - m;
+        let disk_rhs = |r: usize| if r < 2 { 0.0 } else { rhs[r] };
+        // A^-1 [r_d, K_dc]: the disks' response to the residual and to each cell strain.
+        let columns = 1 + cells;
+        let mut x = Mat::<f64>::from_fn(m, columns, |r, c| {
+            if c == 0 {
+                disk_rhs(r)
+            } else {
+                self.border[r][c - 1]
+            }
+        });
+        self.lu.solve_in_place(x.as_mut());
+        let mut dq: Vec<f64> = (0..m).map(|r| x[(r, 0)]).collect();
+        if cells == 0 {
+            return dq;
+        }
+        // Schur complement S = K_cc - K_cd A^-1 K_dc, right side r_c - K_cd A^-1 r_d.
+        let mut s = self.corner;
+        let mut b = [rhs[m], rhs[m + 1]];
+        for r in 0..m {
+            for k in 0..2 {
+                b[k] -= self.border_t[r][k] * x[(r, 0)];
+                for l in 0..2 {
+                    s[k][l] -= self.border_t[r][k] * x[(r, 1 + l)];
+                }
+            }
+        }
+        let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
+        let eps = [
+            (s[1][1] * b[0] - s[0][1] * b[1]) / det,
+            (s[0][0] * b[1] - s[1][0] * b[0]) / det,
+        ];
+        for (r, v) in dq.iter_mut().enumerate() {
+            *v -= x[(r, 1)] * eps[0] + x[(r, 2)] * eps[1];
+        }
+        dq.extend(eps);
+        dq
+    }
 }
 
 /// Newton iterations from `q = 0` until the relative residual is below `tolerance`.
@@ -94,17 +270,41 @@ pub fn solve_increment(
 ) -> (Vec<f64>, NewtonReport) {
     let n = problem.dofs();
     let mut q = vec![0.0; n];
-    let mut eval = problem.evaluate(&q, true);
-    pin(&mut eval.residual);
+    let kind = |relative: f64| {
+        if relative < params.consistent_below {
+            TangentKind::Consistent
+        } else {
+            TangentKind::Elastic
+        }
+    };
+    let mut eval = problem.evaluate_with(&q, true, TangentKind::Elastic);
     let mut relative = relative_residual_of(problem, &q, &eval.residual);
     let mut factorisations = 0;
-    let mut lambda_rel = params.regularisation;
+    let mut lambda = params.regularisation;
+    let mut damping = vec![0.0; n];
     let report = |outcome, iterations, factorisations, relative| NewtonReport {
         outcome,
         iterations,
         factorisations,
         relative_residual: relative,
     };
+    let diverged = |reason: String, iterations, factorisations, relative| {
+        report(
+            Outcome::Diverged { reason },
+            iterations,
+            factorisations,
+            relative,
+        )
+    };
+    if !relative.is_finite() {
+        let reason = "non-finite residual at the start".to_string();
+        return (q, diverged(reason, 0, 0, relative));
+    }
+    let mut tangent = match Tangent::new(problem) {
+        Ok(t) => t,
+        Err(reason) => return (q, diverged(reason, 0, 0, relative)),
+    };
+    let pattern = problem.pattern();
     for iteration in 0..params.max_iterations {
         if relative < tolerance {
             return (
@@ -112,46 +312,30 @@ pub fn solve_increment(
                 report(Outcome::Converged, iteration, factorisations, relative),
             );
         }
-        let max_diagonal = eval
-            .stiffness
-            .iter()
-            .filter(|t| t.row == t.col)
-            .map(|t| t.val.abs())
-            .fold(0.0, f64::max)
-            .max(1.0);
-        let mut triplets: Vec<Triplet<usize, usize, f64>> = eval
-            .stiffness
-            .iter()
-            .filter(|t| t.row >= 2 && t.col >= 2)
-            .copied()
-            .collect();
-        triplets.extend((0..n).map(|k| {
-            let v = if k < 2 {
-                1.0
-            } else {
-                lambda_rel * max_diagonal
-            };
-            Triplet::new(k, k, v)
-        }));
+        // Marquardt's scaling: the damping of each degree of freedom is its own diagonal stiffness, so
+        // forces, moments and cell strains are damped alike whatever their units.
+        damping.iter_mut().for_each(|d| *d = 0.0);
+        for (p, v) in pattern.iter().zip(&eval.stiffness) {
+            if p.row == p.col {
+                damping[p.row] += v;
+            }
+        }
+        let floor = 1e-12 * damping.iter().map(|d| d.abs()).fold(0.0, f64::max).max(1.0);
+        damping
+            .iter_mut()
+            .for_each(|d| *d = lambda * d.abs().max(floor));
         factorisations += 1;
-        let lu = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets)
-            .map_err(|e| format!("stiffness assembly failed: {e:?}"))
-            .and_then(|k| {
-                k.sp_lu()
-                    .map_err(|e| format!("LU factorisation failed: {e:?}"))
-            });
-        let lu = match lu {
+        let lu = match tangent.factorise(&eval.stiffness, &damping) {
             Ok(lu) => lu,
             Err(reason) => {
-                let outcome = Outcome::Diverged { reason };
-                return (q, report(outcome, iteration, factorisations, relative));
+                return (q, diverged(reason, iteration, factorisations, relative));
             }
         };
-        let rhs = Mat::<f64>::from_fn(n, 1, |r, _| eval.residual[r]);
-        let dq = lu.solve(&rhs);
-        let mut step: Vec<f64> = (0..n).map(|r| dq[(r, 0)]).collect();
+        // Disk 0's translation is pinned: its two rows are not equations (its force is minus the sum of
+        // all the others, and is checked with them).
+        let mut step = lu.solve(&eval.residual);
         if step.iter().any(|x| !x.is_finite()) {
-            lambda_rel = (lambda_rel * 100.0).max(1e-10);
+            lambda = (lambda * 100.0).max(1e-6);
             continue;
         }
         let largest = step.iter().map(|x| x.abs()).fold(0.0, f64::max);
@@ -159,14 +343,13 @@ pub fn solve_increment(
             let s = params.max_step / largest;
             step.iter_mut().for_each(|x| *x *= s);
         }
-        // Backtracking on |R|^2.
+        // Backtracking on |R|^2; a step that needs cutting raises the damping for the next one.
         let m0 = merit(&eval.residual);
         let mut accepted = None;
         let mut t = 1.0;
         for _ in 0..params.halvings {
             let trial: Vec<f64> = q.iter().zip(&step).map(|(a, b)| a + t * b).collect();
-            let mut e = problem.evaluate(&trial, true);
-            pin(&mut e.residual);
+            let e = problem.evaluate_with(&trial, true, kind(relative));
             if e.residual.iter().all(|x| x.is_finite()) && merit(&e.residual) < m0 {
                 accepted = Some((trial, e));
                 break;
@@ -178,9 +361,13 @@ pub fn solve_increment(
                 q = trial;
                 eval = e;
                 relative = relative_residual_of(problem, &q, &eval.residual);
-                lambda_rel = (lambda_rel * 0.1).max(params.regularisation);
+                lambda = if t == 1.0 {
+                    (lambda * 0.1).max(params.regularisation)
+                } else {
+                    lambda * 10.0
+                };
             }
-            None if lambda_rel < 1e-2 => lambda_rel = (lambda_rel * 1000.0).max(1e-10),
+            None if lambda < 1e6 => lambda = (lambda * 100.0).max(1e-6),
             None => {
                 let reason =
                     "no step along the regularised Newton direction decreases |R|".to_string();
@@ -203,7 +390,7 @@ pub fn solve_increment(
             return (
                 q,
                 report(
-                    Outcome::Diverged { reason },
+                    Outcome::Moved { reason },
                     iteration + 1,
                     factorisations,
                     relative,
@@ -232,10 +419,4 @@ pub fn solve_increment(
             relative,
         ),
     )
-}
-
-/// Pin the translation of disk 0: its two residual components are not equations.
-fn pin(residual: &mut [f64]) {
-    residual[0] = 0.0;
-    residual[1] = 0.0;
 }

@@ -14,20 +14,45 @@
 //! this test fails, which a state with many sliding contacts can do while still resisting every
 //! perturbation. The verdict is therefore conservative where friction is mobilised.
 //!
-//! This module uses dense eigenvalues, for small N (a few thousand degrees of freedom); an inertia count
-//! from a sparse LDL^T or shift-invert Lanczos for large N is still to come.
+//! Two routes give the same report:
+//! - [`dense_stability`]: every eigenvalue of the dense symmetric part, for small N (a cross-check);
+//! - [`sparse_stability`], for any N: the largest eigenvalue by power iteration; a sparse Cholesky of
+//!   `K_s + sigma I` with `sigma = tol lambda_max`, which succeeds exactly when no eigenvalue lies below
+//!   `-tol lambda_max` (the inertia test: a failed pivot means a negative mode); then the `count` lowest
+//!   eigenpairs by shift-invert Lanczos (faer's Krylov-Schur on `(K_s + sigma I)^-1`, the factor reused
+//!   for every solve), with the shift raised by decades until the factorisation succeeds when the state
+//!   is unstable. Floppy and negative modes are counted among those `count` eigenvalues; when all of
+//!   them are floppy or negative the count is a lower bound (`saturated`).
 
 use super::assemble::StaticProblem;
 use crate::model::{LawParams, Load, Packing};
-use faer::{Mat, Side};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::solvers::Solve;
+use faer::matrix_free::eigen::{
+    partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch, PartialEigenParams,
+};
+use faer::matrix_free::LinOp;
+use faer::sparse::linalg::solvers::Llt;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, MatMut, MatRef, Par, Side};
 use serde::Serialize;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Verdict {
     Stable,
     Marginal,
     Unstable,
+}
+
+impl Verdict {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Verdict::Stable => "stable",
+            Verdict::Marginal => "marginal",
+            Verdict::Unstable => "unstable",
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -41,6 +66,21 @@ pub struct StabilityReport {
     /// Eigenvalues below `-tol lambda_max`.
     pub negative_modes: usize,
     pub verdict: Verdict,
+    /// The counts are lower bounds: every eigenvalue computed was floppy or negative (sparse route).
+    pub saturated: bool,
+    /// The eigenvector of the lowest eigenvalue over all degrees of freedom (disk 0's translation zero),
+    /// when the sparse route computed it.
+    pub lowest_mode: Option<Vec<f64>>,
+}
+
+fn verdict(negative_modes: usize, floppy_modes: usize, finite: bool) -> Verdict {
+    if negative_modes > 0 || !finite {
+        Verdict::Unstable
+    } else if floppy_modes > 0 {
+        Verdict::Marginal
+    } else {
+        Verdict::Stable
+    }
 }
 
 /// Dense stability analysis (see the module docs); `tol` is relative to the largest eigenvalue.
@@ -66,18 +106,228 @@ pub fn dense_stability(
     let scale = tol * largest.abs().max(f64::MIN_POSITIVE);
     let negative_modes = eigenvalues.iter().filter(|&&l| l < -scale).count();
     let floppy_modes = eigenvalues.iter().filter(|&&l| l.abs() <= scale).count();
-    let verdict = if negative_modes > 0 || eigenvalues.iter().any(|l| !l.is_finite()) {
-        Verdict::Unstable
-    } else if floppy_modes > 0 {
-        Verdict::Marginal
-    } else {
-        Verdict::Stable
-    };
+    let finite = eigenvalues.iter().all(|l| l.is_finite());
     StabilityReport {
         lowest: eigenvalues.iter().take(count).copied().collect(),
         largest,
         floppy_modes,
         negative_modes,
-        verdict,
+        verdict: verdict(negative_modes, floppy_modes, finite),
+        saturated: false,
+        lowest_mode: None,
+    }
+}
+
+/// The symmetric part of the tangent at the state, disk 0's translation removed (`n - 2` rows).
+fn symmetric_part(problem: &StaticProblem) -> SparseColMat<usize, f64> {
+    let n = problem.dofs();
+    let e = problem.evaluate(&vec![0.0; n], true);
+    let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(2 * e.stiffness.len());
+    for (p, &v) in problem.pattern().iter().zip(&e.stiffness) {
+        if p.row < 2 || p.col < 2 || v == 0.0 {
+            continue;
+        }
+        triplets.push(Triplet::new(p.row - 2, p.col - 2, 0.5 * v));
+        triplets.push(Triplet::new(p.col - 2, p.row - 2, 0.5 * v));
+    }
+    // Every diagonal entry exists, so that shifting the diagonal is a refill of values.
+    triplets.extend((0..n - 2).map(|k| Triplet::new(k, k, 0.0)));
+    SparseColMat::try_new_from_triplets(n - 2, n - 2, &triplets)
+        .expect("indices are within the matrix")
+}
+
+/// `K_s + sigma I` for a matrix whose diagonal entries all exist.
+fn shifted(k: &SparseColMat<usize, f64>, sigma: f64) -> SparseColMat<usize, f64> {
+    let mut m = k.clone();
+    let (symbolic, values) = m.parts_mut();
+    let (col_ptr, row_idx) = (symbolic.col_ptr(), symbolic.row_idx());
+    for c in 0..symbolic.ncols() {
+        for idx in col_ptr[c]..col_ptr[c + 1] {
+            if row_idx[idx] == c {
+                values[idx] += sigma;
+            }
+        }
+    }
+    m
+}
+
+/// The eigenvalue of largest magnitude of a symmetric matrix, by power iteration (to a few per cent).
+fn largest_eigenvalue(k: &SparseColMat<usize, f64>) -> f64 {
+    let m = k.nrows();
+    let mut x = Mat::<f64>::from_fn(m, 1, |r, _| 1.0 + ((r * 7919) % 13) as f64 / 13.0);
+    let mut lambda = 0.0;
+    for _ in 0..60 {
+        let norm = x.norm_l2();
+        if !norm.is_finite() {
+            return f64::NAN;
+        }
+        if norm == 0.0 {
+            return lambda;
+        }
+        x *= faer::Scale(1.0 / norm);
+        let y = k * &x;
+        lambda = (x.transpose() * &y)[(0, 0)];
+        x = y;
+    }
+    lambda
+}
+
+/// `(K_s + sigma I)^-1` as a linear operator, applied with a sparse Cholesky factor.
+#[derive(Debug)]
+struct ShiftInvert {
+    factor: Llt<usize, f64>,
+    dim: usize,
+}
+
+impl LinOp<f64> for ShiftInvert {
+    fn apply_scratch(&self, _rhs_ncols: usize, _par: Par) -> StackReq {
+        StackReq::EMPTY
+    }
+    fn nrows(&self) -> usize {
+        self.dim
+    }
+    fn ncols(&self) -> usize {
+        self.dim
+    }
+    fn apply(&self, mut out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, _par: Par, _: &mut MemStack) {
+        out.copy_from(rhs);
+        self.factor.solve_in_place(out);
+    }
+    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, s: &mut MemStack) {
+        self.apply(out, rhs, par, s);
+    }
+}
+
+/// The largest eigenvalues `mu` of `(K_s + sigma I)^-1` and their vectors; returns how many converged.
+fn shift_invert_lanczos(
+    factor: Llt<usize, f64>,
+    m: usize,
+    vectors: MatMut<'_, f64>,
+    mu: &mut [f64],
+) -> usize {
+    let count = mu.len();
+    let op = ShiftInvert { factor, dim: m };
+    let params = PartialEigenParams {
+        max_dim: (2 * count).max(32).min(m - 1),
+        ..Default::default()
+    };
+    let v0 = faer::Col::<f64>::from_fn(m, |r| 1.0 + ((r * 104729) % 17) as f64 / 17.0);
+    let mut buffer = MemBuffer::new(partial_self_adjoint_eigen_scratch(
+        &op,
+        count,
+        Par::Seq,
+        params,
+    ));
+    let info = partial_self_adjoint_eigen(
+        vectors,
+        mu,
+        &op,
+        v0.as_ref(),
+        1e-10,
+        Par::Seq,
+        MemStack::new(&mut buffer),
+        params,
+    );
+    info.n_converged_eigen.min(count)
+}
+
+/// Sparse stability analysis (see the module docs); `tol` is relative to the largest eigenvalue and
+/// `count` eigenvalues are computed (at least 1).
+pub fn sparse_stability(
+    law: &LawParams,
+    packing: &Packing,
+    load: Load,
+    tol: f64,
+    count: usize,
+) -> StabilityReport {
+    let problem = StaticProblem::new(*law, load, packing, 0.0);
+    let k = symmetric_part(&problem);
+    let m = k.nrows();
+    let largest = largest_eigenvalue(&k);
+    let unfinished = |largest: f64| StabilityReport {
+        lowest: vec![f64::NAN],
+        largest,
+        floppy_modes: 0,
+        negative_modes: 0,
+        verdict: Verdict::Unstable,
+        saturated: false,
+        lowest_mode: None,
+    };
+    // The eigenvalue of largest magnitude sets the scale (it is negative on a pair that only attracts).
+    let magnitude = largest.abs();
+    if m == 0 || k.val().iter().all(|&v| v == 0.0) {
+        // No stiffness at all (disks apart): every mode is floppy.
+        return StabilityReport {
+            lowest: vec![0.0; count.clamp(1, m.max(1))],
+            largest: 0.0,
+            floppy_modes: m,
+            negative_modes: 0,
+            verdict: Verdict::Marginal,
+            saturated: false,
+            lowest_mode: None,
+        };
+    }
+    if !largest.is_finite() || magnitude == 0.0 {
+        return unfinished(largest);
+    }
+    let scale = tol * magnitude;
+    // The inertia test at -scale, then a shift that makes the matrix positive definite.
+    let mut sigma = scale;
+    let mut positive_at_threshold = true;
+    let factor = loop {
+        match shifted(&k, sigma).sp_cholesky(Side::Lower) {
+            Ok(f) => break f,
+            Err(_) if sigma < 2.0 * magnitude => {
+                positive_at_threshold = false;
+                sigma *= 10.0;
+            }
+            Err(_) => return unfinished(largest),
+        }
+    };
+    let count = count.clamp(1, m);
+    let (mut vectors, mut mu) = (Mat::<f64>::zeros(m, count), vec![0.0; count]);
+    let found = if m < 64 {
+        // Krylov-Schur needs a subspace smaller than the space: a tiny system is solved densely.
+        let eigen = k
+            .to_dense()
+            .self_adjoint_eigen(Side::Lower)
+            .expect("dense symmetric eigendecomposition");
+        for (c, mu) in mu.iter_mut().enumerate() {
+            *mu = 1.0 / (eigen.S()[c] + sigma);
+            vectors.col_mut(c).copy_from(eigen.U().col(c));
+        }
+        count
+    } else {
+        shift_invert_lanczos(factor, m, vectors.as_mut(), &mut mu)
+    };
+    let mut pairs: Vec<(f64, usize)> = (0..found).map(|c| (1.0 / mu[c] - sigma, c)).collect();
+
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let lowest: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+    let mut negative_modes = lowest.iter().filter(|&&l| l < -scale).count();
+    if !positive_at_threshold {
+        negative_modes = negative_modes.max(1);
+    }
+    let floppy_modes = lowest.iter().filter(|&&l| l.abs() <= scale).count();
+    let lowest_mode = pairs.first().map(|&(_, c)| {
+        let mut v = vec![0.0; m + 2];
+        for r in 0..m {
+            v[r + 2] = vectors[(r, c)];
+        }
+        v
+    });
+    let finite = lowest.iter().all(|l| l.is_finite()) && !lowest.is_empty();
+    StabilityReport {
+        saturated: negative_modes + floppy_modes >= found,
+        lowest: if lowest.is_empty() {
+            vec![f64::NAN]
+        } else {
+            lowest
+        },
+        largest,
+        floppy_modes,
+        negative_modes,
+        verdict: verdict(negative_modes, floppy_modes, finite),
+        lowest_mode,
     }
 }

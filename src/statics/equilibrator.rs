@@ -1,0 +1,281 @@
+//! The static equilibrator: damped Newton on load increments, with a relaxation as fallback, and a
+//! stability check of every state it returns (MODEL.md sections 5 and 7, by energy minimisation).
+//!
+//! Under a new load the state is first taken as the reference of an increment
+//! ([`super::assemble::StaticProblem`]: incremental friction from the last converged state) and Newton
+//! ([`super::newton`]) looks for the equilibrium near it. Where the increment is elastic, or nearly so,
+//! that is the whole work: a few iterations with one symbolic factorisation. Where it is not (a plastic
+//! step of a loose packing: under the new load there is no equilibrium near the old state, bonds must
+//! break and the structure fall) Newton stalls, and a relaxation carries the packing through the
+//! rearrangement: the dynamics with the drag (default, the fastest measured) or FIRE, both on the same
+//! force law and both updating the contact history along their path. The relaxation is stopped early,
+//! as soon as its residual is below a hand-off level, and Newton is tried again from there, re-referenced;
+//! each failed try lowers the hand-off level and lengthens the next relaxation. A Newton run that moves a
+//! disk beyond its pair list's margin is re-referenced and continued.
+//!
+//! Every state that Newton returns is checked with [`super::stability::sparse_stability`]; an unstable
+//! one (a saddle of the enthalpy: Newton does not tell saddles from minima) is pushed along its lowest
+//! mode and relaxed again, a bounded number of times. The report carries the stability and the solver's
+//! counts (Newton iterations, factorisations, relaxations).
+
+use super::assemble::StaticProblem;
+use super::fire::{FireEquilibrator, FireParams};
+use super::newton::{relative_residual, solve_increment, NewtonParams, Outcome};
+use super::stability::{sparse_stability, StabilityReport, Verdict};
+use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
+use crate::model::law::stiffest_frequency;
+use crate::model::{LawParams, Load, Packing};
+use crate::protocol::{
+    Equilibrator, EquilibriumReport, Monitor, Progress, SolverCounts, SolverError, StabilitySummary,
+};
+use serde::{Deserialize, Serialize};
+
+/// Which relaxation carries a packing through a plastic rearrangement.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Relaxation {
+    /// The dynamics with the barostat and the global drag (the dynamic ramp's own integrator).
+    #[default]
+    Dynamic,
+    /// FIRE 2.0.
+    Fire,
+}
+
+/// Parameters of the static equilibrator (config section `[statics]`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StaticParams {
+    /// Newton iterations per try.
+    pub newton_iterations: usize,
+    /// Largest change of one degree of freedom per Newton iteration (units of `a`, radians, strain).
+    pub max_step: f64,
+    /// Pairs up to this gap beyond the interaction range enter an increment's pair list (units of `a`).
+    pub margin: f64,
+    /// The relaxation used when Newton stalls.
+    pub relaxation: Relaxation,
+    /// Length of the first relaxation (T0); each failed Newton try doubles it, up to
+    /// `max_relaxation_time`.
+    pub relaxation_time: f64,
+    pub max_relaxation_time: f64,
+    /// A relaxation stops when its residual (relative to `F1`) is below this level and Newton takes
+    /// over; each failed try divides it by 4, down to the equilibrium tolerance.
+    pub handoff: f64,
+    /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.
+    pub unstable_retries: usize,
+}
+
+impl Default for StaticParams {
+    fn default() -> Self {
+        StaticParams {
+            newton_iterations: 10,
+            max_step: 1e-3,
+            margin: 0.02,
+            relaxation: Relaxation::Dynamic,
+            relaxation_time: 2.0,
+            max_relaxation_time: 32.0,
+            handoff: 1e-2,
+            unstable_retries: 2,
+        }
+    }
+}
+
+/// Parameters of the stability check of each state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StabilityCheck {
+    /// Eigenvalues within `tolerance lambda_max` of zero are floppy modes.
+    pub tolerance: f64,
+    /// Lowest eigenvalues computed.
+    pub modes: usize,
+}
+
+impl StabilityCheck {
+    pub fn run(&self, law: &LawParams, packing: &Packing, load: Load) -> StabilityReport {
+        sparse_stability(law, packing, load, self.tolerance, self.modes)
+    }
+}
+
+/// The stability columns of a report.
+pub fn summary(r: &StabilityReport) -> StabilitySummary {
+    StabilitySummary {
+        lowest_eigenvalue: r.lowest.first().copied().unwrap_or(f64::NAN),
+        floppy_modes: r.floppy_modes,
+        negative_modes: r.negative_modes,
+        verdict: r.verdict,
+        saturated: r.saturated,
+    }
+}
+
+pub struct StaticEquilibrator {
+    pub law: LawParams,
+    pub params: StaticParams,
+    pub dynamics: DynamicsParams,
+    pub fire: FireParams,
+    pub stability: StabilityCheck,
+    /// Relative tolerance of the criterion (1e-4 in MODEL.md; 1e-10 for precise equilibrium).
+    pub tolerance: f64,
+    /// Steps between two checks of the criterion during a relaxation.
+    pub check_interval: u64,
+    /// Longest relaxation time spent on one state (T0) before giving up on it.
+    pub max_time: f64,
+}
+
+impl StaticEquilibrator {
+    fn newton(&self) -> NewtonParams {
+        NewtonParams {
+            max_iterations: self.params.newton_iterations,
+            max_step: self.params.max_step,
+            ..NewtonParams::default()
+        }
+    }
+
+    /// Relax for at most `time` (T0) or until the residual is below `tolerance`.
+    fn relax(
+        &self,
+        packing: &mut Packing,
+        load: Load,
+        tolerance: f64,
+        time: f64,
+        monitor: &mut dyn Monitor,
+    ) -> Result<EquilibriumReport, SolverError> {
+        match self.params.relaxation {
+            Relaxation::Dynamic => DynamicEquilibrator {
+                law: self.law,
+                params: self.dynamics,
+                tolerance,
+                check_interval: self.check_interval,
+                max_time: time,
+            }
+            .equilibrate(packing, load, monitor),
+            Relaxation::Fire => {
+                // FIRE has no physical time: its budget is the number of dynamics steps in `time`.
+                let g = &packing.grains;
+                let omega =
+                    stiffest_frequency(&self.law, 4.0 * g.min_radius().powi(2), g.min_radius());
+                let steps = (time * omega / self.dynamics.time_step_factor).ceil() as u64;
+                let time_before = packing.time;
+                let mut report = FireEquilibrator {
+                    law: self.law,
+                    params: FireParams {
+                        max_iterations: steps.max(1),
+                        ..self.fire
+                    },
+                    dynamics: self.dynamics,
+                    tolerance,
+                    check_interval: self.check_interval,
+                }
+                .equilibrate(packing, load, monitor)?;
+                // Count the pseudo time as the dynamics' time it stands for.
+                let pseudo = report.steps as f64 * self.dynamics.time_step_factor / omega;
+                packing.time = time_before + pseudo;
+                report.simulated_time = pseudo;
+                Ok(report)
+            }
+        }
+    }
+}
+
+impl Equilibrator for StaticEquilibrator {
+    fn name(&self) -> &'static str {
+        "static"
+    }
+
+    fn equilibrate(
+        &mut self,
+        packing: &mut Packing,
+        load: Load,
+        monitor: &mut dyn Monitor,
+    ) -> Result<EquilibriumReport, SolverError> {
+        let start = packing.time;
+        let mut counts = SolverCounts::default();
+        let mut steps = 0u64;
+        let mut relaxation_time = self.params.relaxation_time;
+        let mut handoff = self.params.handoff.max(self.tolerance);
+        let mut unstable_left = self.params.unstable_retries;
+        let mut last_stability: Option<StabilityReport> = None;
+        let newton = self.newton();
+        loop {
+            // Newton from the current state, re-referenced while it keeps moving beyond its margin.
+            let mut moves = 0;
+            let (candidate, outcome) = loop {
+                let problem = StaticProblem::new(self.law, load, packing, self.params.margin);
+                let before = relative_residual(&problem, &vec![0.0; problem.dofs()]);
+                let (q, report) = solve_increment(&problem, self.tolerance, &newton);
+                counts.newton_iterations += report.iterations as u64;
+                counts.factorisations += report.factorisations as u64;
+                monitor.update(&Progress {
+                    time: packing.time - start,
+                    steps,
+                    relative_residual: report.relative_residual,
+                    clusters: None,
+                });
+                match report.outcome {
+                    Outcome::Moved { .. } if report.relative_residual < before && moves < 50 => {
+                        moves += 1;
+                        *packing = keep_time(problem.packing_at(&q), packing.time);
+                    }
+                    outcome => break (keep_time(problem.packing_at(&q), packing.time), outcome),
+                }
+            };
+            if outcome == Outcome::Converged {
+                let stability = self.stability.run(&self.law, &candidate, load);
+                let unstable = stability.verdict == Verdict::Unstable;
+                if !unstable || unstable_left == 0 || packing.time - start >= self.max_time {
+                    *packing = candidate;
+                    last_stability = Some(stability);
+                    break;
+                }
+                // A saddle: push it along its lowest mode, then relax to the criterion itself.
+                unstable_left -= 1;
+                counts.unstable += 1;
+                *packing = match &stability.lowest_mode {
+                    Some(mode) => push_along(&self.law, load, &candidate, mode),
+                    None => candidate,
+                };
+                handoff = self.tolerance;
+            }
+            if packing.time - start >= self.max_time {
+                break;
+            }
+            counts.relaxations += 1;
+            let time = relaxation_time.min(self.max_time - (packing.time - start));
+            let r = self.relax(packing, load, handoff, time, monitor)?;
+            steps += r.steps;
+            relaxation_time = (2.0 * relaxation_time).min(self.params.max_relaxation_time);
+            handoff = (0.25 * handoff).max(self.tolerance);
+        }
+        // The final state, measured as the dynamics measures it.
+        let it = Integrator::new(self.law, self.dynamics, packing)?;
+        let residuals = it.residuals(packing, &load);
+        Ok(EquilibriumReport {
+            residuals,
+            equilibrium: residuals.is_equilibrium(self.tolerance),
+            steps,
+            simulated_time: packing.time - start,
+            pressure: crate::model::stress::pressure(&it.stress(packing)),
+            contacts: it.forces.contacts,
+            counts,
+            stability: last_stability.as_ref().map(summary),
+        })
+    }
+}
+
+/// A static state keeps the physical time of the packing it came from.
+fn keep_time(mut p: Packing, time: f64) -> Packing {
+    p.time = time;
+    p
+}
+
+/// Move a state along a mode so that the largest disk displacement is `D0 / 10`.
+fn push_along(law: &LawParams, load: Load, packing: &Packing, mode: &[f64]) -> Packing {
+    let n = packing.len();
+    let largest = (0..n)
+        .map(|i| mode[3 * i].hypot(mode[3 * i + 1]))
+        .fold(0.0, f64::max);
+    if largest == 0.0 || !largest.is_finite() {
+        return packing.clone();
+    }
+    let scale = 0.1 * law.adhesion_range / largest;
+    let problem = StaticProblem::new(*law, load, packing, law.adhesion_range);
+    let q: Vec<f64> = mode.iter().map(|x| x * scale).collect();
+    keep_time(problem.packing_at(&q), packing.time)
+}
