@@ -68,7 +68,8 @@ enum Command {
         /// Relative tolerance for zero modes.
         #[arg(long, default_value_t = 1e-9)]
         tol: f64,
-        /// Refuse runs with more degrees of freedom than this (dense eigenvalues cost O(n^3)).
+        /// Dense eigenvalues (every one, O(n^3)) up to this many degrees of freedom; sparse (inertia test
+        /// and shift-invert Lanczos for the lowest ones) beyond.
         #[arg(long, default_value_t = 5000)]
         max_dofs: usize,
     },
@@ -245,11 +246,6 @@ fn main() -> Result<()> {
         Command::Stability { run, tol, max_dofs } => {
             let record = RunRecord::load(&run)?;
             let dofs = 3 * record.config.sample.n + 2;
-            anyhow::ensure!(
-                dofs <= max_dofs,
-                "{} has {dofs} degrees of freedom, more than --max-dofs {max_dofs} (dense eigenvalues)",
-                run.display()
-            );
             let law = record.config.law.params();
             let mut rows = Vec::new();
             for row in &record.rows {
@@ -257,7 +253,11 @@ fn main() -> Result<()> {
                 let load = cohpack::model::Load::Isotropic {
                     pressure: row.p_star,
                 };
-                let r = cohpack::statics::stability::dense_stability(&law, &packing, load, tol, 3);
+                let r = if dofs <= max_dofs {
+                    cohpack::statics::stability::dense_stability(&law, &packing, load, tol, 3)
+                } else {
+                    cohpack::statics::stability::sparse_stability(&law, &packing, load, tol, 6)
+                };
                 println!(
                     "state {:>3} P* = {:.4}: {:?}, {} negative, {} zero modes, lowest {:.3e}",
                     row.index, row.p_star, r.verdict, r.negative_modes, r.floppy_modes, r.lowest[0]

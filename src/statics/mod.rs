@@ -1,9 +1,12 @@
 //! The static route to equilibrium: energy minimisation on the same interaction law (issue 3).
 //!
-//! So far: [`assemble`], the residual and the exact sparse tangent stiffness of a load increment,
-//! [`fire`], FIRE 2.0 relaxation as an equilibrator, [`newton`], damped Newton on one increment (a first
-//! version: converges on smooth scenes, stalls on plastic steps), and [`stability`], the dense stability
-//! check.
+//! - [`assemble`]: the residual and the exact sparse tangent stiffness of a load increment (incremental
+//!   friction);
+//! - [`newton`]: damped Newton (Levenberg-Marquardt) on one increment;
+//! - [`fire`]: FIRE 2.0 relaxation as an equilibrator;
+//! - [`equilibrator`]: the static equilibrator, Newton with a relaxation where Newton stalls, every state
+//!   checked for stability (`--solver static`);
+//! - [`stability`]: the spectrum of the symmetric tangent, dense (small N) and sparse (any N).
 
 pub mod assemble;
 pub mod equilibrator;
