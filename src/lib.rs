@@ -2,6 +2,7 @@
 //!
 //! See `README.md` for the user's view and `docs/ARCHITECTURE.md` for the design.
 
+pub mod analysis;
 pub mod dynamics;
 pub mod io;
 pub mod model;
