@@ -7,9 +7,12 @@
 //! - [`equilibrator`]: the static equilibrator, Newton with a relaxation where Newton stalls, every state
 //!   checked for stability (`--solver static`);
 //! - [`stability`]: the spectrum of the symmetric tangent, dense (small N) and sparse (any N).
+//! - [`limit`]: the limit load of the frozen contact network (a linear program, clarabel) and the Rumpf
+//!   estimate of the tensile strength.
 
 pub mod assemble;
 pub mod equilibrator;
 pub mod fire;
+pub mod limit;
 pub mod newton;
 pub mod stability;
