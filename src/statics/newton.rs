@@ -268,6 +268,9 @@ pub fn solve_increment(
     tolerance: f64,
     params: &NewtonParams,
 ) -> (Vec<f64>, NewtonReport) {
+    // faer's own threads were slower than one at these sizes on 2 cores (N = 1400: 40 ms against
+    // 5 ms per factorisation), and one thread keeps the bits independent of the machine.
+    faer::set_global_parallelism(faer::Par::Seq);
     let n = problem.dofs();
     let mut q = vec![0.0; n];
     let kind = |relative: f64| {

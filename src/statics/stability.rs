@@ -240,6 +240,7 @@ pub fn sparse_stability(
     tol: f64,
     count: usize,
 ) -> StabilityReport {
+    faer::set_global_parallelism(Par::Seq);
     let problem = StaticProblem::new(*law, load, packing, 0.0);
     let k = symmetric_part(&problem);
     let m = k.nrows();
