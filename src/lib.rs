@@ -5,6 +5,7 @@
 pub mod analysis;
 pub mod crossval;
 pub mod dynamics;
+pub mod ensemble;
 pub mod io;
 pub mod model;
 pub mod protocol;

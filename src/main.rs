@@ -41,6 +41,47 @@ enum Command {
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
+        /// Run sample K of the ensemble alone, into OUT/sample-K (the same bits as in the whole
+        /// ensemble run; join the jobs with `cohpack merge`).
+        #[arg(long, value_name = "K")]
+        sample: Option<usize>,
+    },
+    /// Analyse a finished run or ensemble: structure, scattering, fits and figures into RUN_DIR/analysis/.
+    Analyze {
+        /// A run directory, or an ensemble directory (sample-K/ subdirectories).
+        run: PathBuf,
+        /// Pressure window of the regime-II fit (Eq. 1): MIN,MAX.
+        #[arg(long, value_name = "MIN,MAX", default_value = "0.02,0.2")]
+        eq1_window: String,
+        /// Tables only, no figures.
+        #[arg(long)]
+        no_figures: bool,
+    },
+    /// Join sample directories (ensembles run apart, e.g. with --sample K) into one ensemble directory.
+    Merge {
+        /// Ensemble or run directories to join.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The ensemble directory to write.
+        #[arg(long, short)]
+        out: PathBuf,
+    },
+    /// Validation report: analyse runs or ensembles and set Phi after assembly and the Eq. 3 fit
+    /// parameters beside the reference values (e.g. validation/paper.toml, Table 2).
+    Table2 {
+        /// Run or ensemble directories (each analysed into its analysis/).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        /// The Markdown report to write (e.g. validation/table2.md).
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        reference: PathBuf,
+        /// Label of each run (default: the directory name).
+        #[arg(long = "label")]
+        labels: Vec<String>,
+        #[arg(long, value_name = "MIN,MAX", default_value = "0.02,0.2")]
+        eq1_window: String,
     },
     /// Unload a saved state of a run: decrease P* step by step (the run's steps per decade) down to --to.
     Unload {
@@ -127,6 +168,44 @@ fn load_config(config: &Option<PathBuf>, set: &[String]) -> Result<Config> {
     })
 }
 
+fn analyze_options(
+    eq1_window: &str,
+    figures: bool,
+) -> Result<cohpack::analysis::report::AnalyzeOptions> {
+    let parts: Vec<f64> = eq1_window
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--eq1-window `{eq1_window}`: expected MIN,MAX"))?;
+    let [min, max] = parts[..] else {
+        anyhow::bail!("--eq1-window `{eq1_window}`: expected two numbers MIN,MAX");
+    };
+    Ok(cohpack::analysis::report::AnalyzeOptions {
+        eq1_window: cohpack::analysis::fit::PressureWindow::new(min, max),
+        figures,
+        ..Default::default()
+    })
+}
+
+fn print_analysis(a: &cohpack::analysis::report::Analysis) {
+    let fit = match &a.fits.eq3 {
+        Ok(f) => format!(
+            "Eq. 3: lambda = {:.3} ± {:.3}, Phi_max = {:.4} ± {:.4}, alpha = {:.2} ± {:.2}, P1* = {:.3} ± {:.3}",
+            f.lambda, f.lambda_err, f.phi_max, f.phi_max_err, f.alpha, f.alpha_err, f.p1, f.p1_err
+        ),
+        Err(e) => format!("Eq. 3 not fitted: {e}"),
+    };
+    println!(
+        "{}: {} sample(s), {} loading states, Phi after P* = {:.4}: {:.4}; {fit}; tables and figures in {}",
+        a.dir.display(),
+        a.samples,
+        a.curve.p_star.len(),
+        a.curve.p_star.first().copied().unwrap_or(f64::NAN),
+        a.curve.solid_fraction.first().copied().unwrap_or(f64::NAN),
+        a.dir.join("analysis").display()
+    );
+}
+
 fn print_summary(summaries: &[SampleSummary]) {
     for s in summaries {
         let failed = s.rows.iter().filter(|r| !r.equilibrium).count();
@@ -154,11 +233,22 @@ fn main() -> Result<()> {
             resume,
             solver,
             quiet,
+            sample,
         } => {
             if let Some(solver) = solver {
                 set.push(format!("equilibrium.solver=\"{solver}\""));
             }
             let config = load_config(&config, &set)?;
+            let options = RunOptions {
+                resume,
+                progress: !quiet,
+            };
+            if let Some(k) = sample {
+                let s = cohpack::run::run_one_sample(&config, k, &out, &options)
+                    .with_context(|| format!("run sample {k} into {}", out.display()))?;
+                print_summary(&[s]);
+                return Ok(());
+            }
             let summaries = run(
                 &config,
                 &out,
@@ -314,6 +404,56 @@ fn main() -> Result<()> {
                     .with_context(|| format!("create {}", parent.display()))?;
             }
             let md = summarize(&records, reference.as_ref(), &out, &figure)?;
+            print!("{md}");
+        }
+        Command::Analyze {
+            run,
+            eq1_window,
+            no_figures,
+        } => {
+            let options = analyze_options(&eq1_window, !no_figures)?;
+            let a = cohpack::analysis::report::analyze(&run, &options)
+                .with_context(|| format!("analyze {}", run.display()))?;
+            print_analysis(&a);
+        }
+        Command::Merge { dirs, out } => {
+            let merged = cohpack::ensemble::merge(&dirs, &out)
+                .with_context(|| format!("merge into {}", out.display()))?;
+            for m in &merged {
+                println!(
+                    "{}: sample-{} (N = {}, seed {}, stream {}) from {}",
+                    out.display(),
+                    m.sample,
+                    m.n,
+                    m.seed,
+                    m.index,
+                    m.source
+                );
+            }
+        }
+        Command::Table2 {
+            runs,
+            out,
+            reference,
+            labels,
+            eq1_window,
+        } => {
+            let options = analyze_options(&eq1_window, true)?;
+            let reference = Reference::from_file(&reference)?;
+            let mut analyses = Vec::new();
+            for (k, dir) in runs.iter().enumerate() {
+                let label = labels.get(k).cloned().unwrap_or_else(|| {
+                    dir.file_name().map_or(dir.display().to_string(), |n| {
+                        n.to_string_lossy().to_string()
+                    })
+                });
+                let a = cohpack::analysis::report::analyze(dir, &options)
+                    .with_context(|| format!("analyze {}", dir.display()))?;
+                print_analysis(&a);
+                analyses.push((label, a));
+            }
+            let md = cohpack::analysis::report::validation_report(&analyses, &reference);
+            cohpack::io::snapshot::write_atomic(&out, md.as_bytes())?;
             print!("{md}");
         }
         Command::Config { config, set } => {

@@ -205,22 +205,58 @@ pub struct RunOptions {
 }
 
 /// Run every sample of the config into `out` (`out` itself for one sample, `out/sample-K` for more).
+/// Several samples run in parallel (rayon, as many at a time as the pool has threads); each sample only
+/// depends on the config and its index `K` (RNG stream `K` of the run's seed), so its files are the
+/// same bits as when it runs alone ([`run_one_sample`], `cohpack run --sample K`). Progress lines of a
+/// sample are prefixed with `[sample K]`.
 pub fn run(
     config: &Config,
     out: &Path,
     options: &RunOptions,
 ) -> Result<Vec<SampleSummary>, RunError> {
+    use rayon::prelude::*;
     let samples = config.sample.samples;
+    if samples == 1 {
+        return Ok(vec![run_sample(config, 0, out, options)?]);
+    }
     (0..samples)
-        .map(|k| {
-            let dir = if samples == 1 {
-                out.to_path_buf()
-            } else {
-                out.join(format!("sample-{k}"))
-            };
-            run_sample(config, k, &dir, options)
-        })
+        .into_par_iter()
+        .map(|k| run_sample_prefixed(config, k, &sample_dir(out, k), options, sample_prefix(k)))
         .collect()
+}
+
+/// The directory of sample `k` in an ensemble directory: `out/sample-K`.
+pub fn sample_dir(out: &Path, k: usize) -> PathBuf {
+    out.join(format!("sample-{k}"))
+}
+
+fn sample_prefix(k: usize) -> String {
+    format!("[sample {k}] ")
+}
+
+/// Run (or resume) sample `k` of the config alone into `out/sample-K` (the directory it has in the whole
+/// ensemble run into `out`): the same bits as in the ensemble, so that an ensemble can be spread over
+/// jobs (`cohpack run --sample K`) and joined by [`crate::ensemble::merge`].
+pub fn run_one_sample(
+    config: &Config,
+    k: usize,
+    out: &Path,
+    options: &RunOptions,
+) -> Result<SampleSummary, RunError> {
+    if k >= config.sample.samples {
+        return Err(RunError::Config(ConfigError::Value {
+            key: "--sample".into(),
+            expected: format!(
+                "a sample index below sample.samples = {}",
+                config.sample.samples
+            ),
+            got: k.to_string(),
+        }));
+    }
+    if config.sample.samples == 1 {
+        return run_sample(config, 0, out, options);
+    }
+    run_sample_prefixed(config, k, &sample_dir(out, k), options, sample_prefix(k))
 }
 
 fn create_dir(path: &Path) -> Result<(), RunError> {
@@ -237,12 +273,23 @@ pub fn run_sample(
     dir: &Path,
     options: &RunOptions,
 ) -> Result<SampleSummary, RunError> {
+    run_sample_prefixed(config, k, dir, options, String::new())
+}
+
+fn run_sample_prefixed(
+    config: &Config,
+    k: usize,
+    dir: &Path,
+    options: &RunOptions,
+    prefix: String,
+) -> Result<SampleSummary, RunError> {
     let start = Instant::now();
     create_dir(&dir.join("states"))?;
     let checkpoint_path = dir.join("checkpoint.json");
     let config_path = dir.join("config.toml");
     let law = config.law.params();
     let mut log = ConsoleMonitor::new(options.progress, config.sample.n);
+    log.prefix = prefix;
 
     let mut checkpoint = if checkpoint_path.exists() {
         if !options.resume {
@@ -552,6 +599,8 @@ fn first_difference(a: &Config, b: &Config) -> Option<String> {
 /// Progress lines on stderr: stage, P*, simulated time, residual, rate, ETA, at most every 2 s.
 struct ConsoleMonitor {
     enabled: bool,
+    /// Put before every line (`[sample K] ` when samples run in parallel).
+    prefix: String,
     n: usize,
     stage: String,
     pressure: Option<f64>,
@@ -569,6 +618,7 @@ impl ConsoleMonitor {
         let now = Instant::now();
         ConsoleMonitor {
             enabled,
+            prefix: String::new(),
             n,
             stage: String::new(),
             pressure: None,
@@ -584,7 +634,11 @@ impl ConsoleMonitor {
 
     fn line(&self, text: &str) {
         if self.enabled {
-            eprintln!("[{:>7.1} s] {text}", self.run_start.elapsed().as_secs_f64());
+            eprintln!(
+                "{}[{:>7.1} s] {text}",
+                self.prefix,
+                self.run_start.elapsed().as_secs_f64()
+            );
         }
     }
 

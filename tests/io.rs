@@ -203,6 +203,7 @@ fn a_summary_sets_runs_beside_the_reference_and_draws_the_curves() {
             phi: 0.49,
             error: 0.01,
         }],
+        ..Default::default()
     };
     let dir = tempfile::tempdir().unwrap();
     let md = summarize(

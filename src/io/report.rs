@@ -25,6 +25,35 @@ pub struct Reference {
     pub source: String,
     #[serde(default)]
     pub assembly_solid_fraction: Vec<ReferencePhi>,
+    /// Fits of Eq. 3 to the consolidation curve (the paper's Table 2).
+    #[serde(default)]
+    pub consolidation_fit: Vec<ReferenceFit>,
+}
+
+/// A published fit of Eq. 3 (Table 2 of the paper) for one rolling-resistance setting; an `_err` is
+/// given where the source gives one.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceFit {
+    pub mu_r: f64,
+    pub p0: f64,
+    #[serde(default)]
+    pub p0_err: Option<f64>,
+    pub phi_0: f64,
+    #[serde(default)]
+    pub phi_0_err: Option<f64>,
+    pub lambda: f64,
+    #[serde(default)]
+    pub lambda_err: Option<f64>,
+    pub phi_max: f64,
+    #[serde(default)]
+    pub phi_max_err: Option<f64>,
+    pub alpha: f64,
+    #[serde(default)]
+    pub alpha_err: Option<f64>,
+    pub p1: f64,
+    #[serde(default)]
+    pub p1_err: Option<f64>,
 }
 
 impl Reference {
@@ -37,7 +66,15 @@ impl Reference {
         toml::from_str(&text).map_err(|e: toml::de::Error| bad(e.to_string()))
     }
 
-    fn phi_for(&self, mu_r: f64) -> Option<&ReferencePhi> {
+    /// The published Eq. 3 fit for `mu_r`.
+    pub fn fit_for(&self, mu_r: f64) -> Option<&ReferenceFit> {
+        self.consolidation_fit
+            .iter()
+            .find(|r| (r.mu_r - mu_r).abs() <= 1e-12 * (1.0 + mu_r))
+    }
+
+    /// The published solid fraction after assembly for `mu_r`.
+    pub fn phi_for(&self, mu_r: f64) -> Option<&ReferencePhi> {
         self.assembly_solid_fraction
             .iter()
             .find(|r| (r.mu_r - mu_r).abs() <= 1e-12 * (1.0 + mu_r))
