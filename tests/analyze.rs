@@ -150,6 +150,31 @@ fn parallel_samples_equal_samples_run_alone_and_merge_joins_them() {
     assert!(out.join("merge.json").exists());
     let e = merge(&r.alone, &out).unwrap_err().to_string();
     assert!(e.contains("already exists"), "{e}");
+    // Samples of another size (only config.toml and checkpoint.json are read) are renumbered.
+    let other = dir.path().join("other-size");
+    std::fs::create_dir_all(&other).unwrap();
+    let source = r.alone[1].join("sample-1");
+    std::fs::copy(
+        source.join("checkpoint.json"),
+        other.join("checkpoint.json"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(source.join("config.toml")).unwrap();
+    assert!(text.contains("n = 60\n"));
+    std::fs::write(
+        other.join("config.toml"),
+        text.replace("n = 60\n", "n = 61\n"),
+    )
+    .unwrap();
+    let mixed = merge(&[r.alone[1].clone(), other], &dir.path().join("mixed")).unwrap();
+    assert_eq!(
+        mixed
+            .iter()
+            .map(|m| (m.sample, m.index, m.n))
+            .collect::<Vec<_>>(),
+        vec![(0, 1, 60), (1, 0, 61)]
+    );
+    assert!(dir.path().join("mixed/sample-1/checkpoint.json").exists());
     // A sample with other physics is refused, with the key named.
     let e = merge(
         &[r.alone[0].clone(), r.norr.clone()],
