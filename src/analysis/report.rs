@@ -720,7 +720,7 @@ fn consolidation_figure(
                 .collect(),
             errors: None,
             style: Style::Line,
-            color: 7,
+            color: 8,
         });
     }
     // Error of 1/Phi: err(Phi) / Phi^2.

@@ -47,7 +47,8 @@ pub struct Plot<'a> {
     pub curves: &'a [Curve],
 }
 
-const PALETTE: [RGBColor; 8] = [
+/// Colours of curves; the last (light grey) is for the individual samples behind a mean.
+pub const PALETTE: [RGBColor; 9] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -56,6 +57,7 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(23, 190, 207),
     RGBColor(140, 86, 75),
     RGBColor(0, 0, 0),
+    RGBColor(175, 175, 175),
 ];
 
 /// Draws a figure into an SVG drawing area.
