@@ -10,3 +10,4 @@ pub mod model;
 pub mod protocol;
 pub mod run;
 pub mod statics;
+pub mod strength;

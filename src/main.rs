@@ -112,6 +112,61 @@ enum Command {
         #[arg(long = "label")]
         labels: Vec<String>,
     },
+    /// Tensile strength of the states of consolidation runs: unload each chosen state to a small P*,
+    /// then the stepwise tension test (dynamic and static equilibrators), the smooth stretch, the limit
+    /// load of the frozen network (LP) and the Rumpf estimate; writes DIR/tension.csv (one run; with
+    /// several, DIR/<run>/tension.csv each) and the figure DIR/tension.svg/.png.
+    Tension {
+        /// Run directories (as written by `cohpack run`).
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+        #[arg(long, short)]
+        out: PathBuf,
+        /// State indices, comma-separated (default: the assembly state and one per decade).
+        #[arg(long, value_delimiter = ',')]
+        states: Option<Vec<usize>>,
+        /// Unload each state to this P* first (default: the run's assembly pressure).
+        #[arg(long)]
+        unload_to: Option<f64>,
+        /// Equilibrator of the unloading ramp: static or dynamic.
+        #[arg(long, default_value = "static")]
+        unload_solver: String,
+        /// Skip the stepwise test with the dynamic equilibrator (the slowest).
+        #[arg(long)]
+        no_stepwise_dynamic: bool,
+        /// Skip the stepwise test with the static equilibrator.
+        #[arg(long)]
+        no_stepwise_static: bool,
+        /// Skip the smooth stretch.
+        #[arg(long)]
+        no_smooth: bool,
+        /// Skip the limit-load LP.
+        #[arg(long)]
+        no_lp: bool,
+        /// Simulated time (T0) the dynamic equilibrator spends at most on one tension step.
+        #[arg(long, default_value_t = 200.0)]
+        dynamic_budget: f64,
+        /// Relaxation time (T0) the static equilibrator spends at most on one tension step.
+        #[arg(long, default_value_t = 100.0)]
+        static_budget: f64,
+        /// First tension of the stepwise sequence, as a fraction of the Rumpf estimate.
+        #[arg(long, default_value_t = 0.005)]
+        first_fraction: f64,
+        /// Ratio of two successive tensions of the stepwise sequence.
+        #[arg(long, default_value_t = 1.778_279_410_038_922_8)]
+        growth: f64,
+        /// Relative precision of the bisection (t_lost - t_sustained <= precision t_lost).
+        #[arg(long, default_value_t = 0.01)]
+        precision: f64,
+        /// Runaway threshold: linear cell strain from the unloaded state.
+        #[arg(long, default_value_t = 0.05)]
+        max_strain: f64,
+        /// Strain rate of the smooth stretch (1/T0).
+        #[arg(long, default_value_t = 1e-4)]
+        rate: f64,
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Print a config (the built-in quick scenario, or CONFIG with --set applied) with every key.
     Config {
         config: Option<PathBuf>,
@@ -315,6 +370,94 @@ fn main() -> Result<()> {
             }
             let md = summarize(&records, reference.as_ref(), &out, &figure)?;
             print!("{md}");
+        }
+        Command::Tension {
+            runs,
+            out,
+            states,
+            unload_to,
+            unload_solver,
+            no_stepwise_dynamic,
+            no_stepwise_static,
+            no_smooth,
+            no_lp,
+            dynamic_budget,
+            static_budget,
+            first_fraction,
+            growth,
+            precision,
+            max_strain,
+            rate,
+            quiet,
+        } => {
+            let unload_solver = match unload_solver.as_str() {
+                "static" => cohpack::io::config::Solver::Static,
+                "dynamic" => cohpack::io::config::Solver::Dynamic,
+                other => {
+                    anyhow::bail!("--unload-solver: expected static or dynamic, got `{other}`")
+                }
+            };
+            let positive = [
+                ("--dynamic-budget", dynamic_budget),
+                ("--static-budget", static_budget),
+                ("--first-fraction", first_fraction),
+                ("--precision", precision),
+                ("--max-strain", max_strain),
+                ("--rate", rate),
+            ];
+            for (name, value) in positive {
+                if !(value.is_finite() && value > 0.0) {
+                    anyhow::bail!("{name}: expected a finite number > 0, got {value}");
+                }
+            }
+            if !(growth.is_finite() && growth > 1.0) {
+                anyhow::bail!("--growth: expected a finite number > 1, got {growth}");
+            }
+            let defaults = cohpack::strength::TensionOptions::default();
+            let options = cohpack::strength::TensionOptions {
+                states,
+                unload_to,
+                unload_solver,
+                stepwise_dynamic: !no_stepwise_dynamic,
+                stepwise_static: !no_stepwise_static,
+                smooth: !no_smooth,
+                lp: !no_lp,
+                first_fraction,
+                stepwise: cohpack::protocol::tension::StepwiseParams {
+                    growth,
+                    precision,
+                    max_strain,
+                    ..defaults.stepwise
+                },
+                dynamic_budget,
+                static_budget,
+                smooth_params: cohpack::protocol::tension::SmoothParams {
+                    rate,
+                    ..defaults.smooth_params
+                },
+                progress: !quiet,
+            };
+            for (csv, rows) in cohpack::strength::tension_command(&runs, &out, &options)
+                .with_context(|| format!("tension tests into {}", out.display()))?
+            {
+                println!("{}: {} states", csv.display(), rows.len());
+                for r in rows {
+                    let f = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.5}"));
+                    println!(
+                        "  state {:>3} P_c* = {:.4}: Phi = {:.4}, z = {:.3}, P_T* stepwise dynamic {}, static {}, smooth {} (strain {}), LP {}, Rumpf {:.4}",
+                        r.index,
+                        r.p_c,
+                        r.solid_fraction,
+                        r.z,
+                        f(r.pt_stepwise_dynamic),
+                        f(r.pt_stepwise_static),
+                        f(r.pt_smooth),
+                        r.peak_strain.map_or("-".to_string(), |x| format!("{x:.2e}")),
+                        f(r.pt_lp),
+                        r.rumpf
+                    );
+                }
+            }
         }
         Command::Config { config, set } => {
             print!("{}", load_config(&config, &set)?.to_toml());

@@ -11,6 +11,9 @@
 //! - the cell (an adapted Parrinello-Rahman equation for each edge):
 //!   `d eps_k / dt = (sigma_kk - sigma_ext) A / (M_c L_k^2) - eta_c eps_k`, with `M_c` the cell mass
 //!   (`cell_mass` times the total grain mass) and `eta_c` a damping rate; `|eps_k| <= 0.05 / T0`.
+//! - or, for the smooth tension test (MODEL.md section 7.6, [`Integrator::run_at_strain_rate`]), an
+//!   imposed strain rate: `eps_1 = eps_2 = eps_dot`, i.e. `dL_k/dt = eps_dot L_k` on both edges, with no
+//!   barostat and no cap (the caller chooses a small rate); the stress is then measured, not controlled.
 //!
 //! Time step: `dt = time_step_factor / omega_max`, with `omega_max` the largest angular frequency of
 //! one contact between the two lightest disks over the normal, tangential-rotational and rolling modes
@@ -140,16 +143,52 @@ impl Integrator {
         let rolling = self.law.has_rolling();
         let adhesion = self.law.has_adhesion();
         match (load.target_stress(), rolling, adhesion) {
-            (None, true, true) => self.run_with::<true, true, false>(packing, [0.0; 2], drag, n),
-            (None, true, false) => self.run_with::<true, false, false>(packing, [0.0; 2], drag, n),
-            (None, false, true) => self.run_with::<false, true, false>(packing, [0.0; 2], drag, n),
-            (None, false, false) => {
-                self.run_with::<false, false, false>(packing, [0.0; 2], drag, n)
+            (None, true, true) => {
+                self.run_with::<true, true, false, false>(packing, [0.0; 2], drag, n)
             }
-            (Some(t), true, true) => self.run_with::<true, true, true>(packing, t, drag, n),
-            (Some(t), true, false) => self.run_with::<true, false, true>(packing, t, drag, n),
-            (Some(t), false, true) => self.run_with::<false, true, true>(packing, t, drag, n),
-            (Some(t), false, false) => self.run_with::<false, false, true>(packing, t, drag, n),
+            (None, true, false) => {
+                self.run_with::<true, false, false, false>(packing, [0.0; 2], drag, n)
+            }
+            (None, false, true) => {
+                self.run_with::<false, true, false, false>(packing, [0.0; 2], drag, n)
+            }
+            (None, false, false) => {
+                self.run_with::<false, false, false, false>(packing, [0.0; 2], drag, n)
+            }
+            (Some(t), true, true) => self.run_with::<true, true, true, false>(packing, t, drag, n),
+            (Some(t), true, false) => {
+                self.run_with::<true, false, true, false>(packing, t, drag, n)
+            }
+            (Some(t), false, true) => {
+                self.run_with::<false, true, true, false>(packing, t, drag, n)
+            }
+            (Some(t), false, false) => {
+                self.run_with::<false, false, true, false>(packing, t, drag, n)
+            }
+        }?;
+        self.check_stable(packing)
+    }
+
+    /// Advance `n` steps with both cell edges stretched at the imposed strain rate `rate` (1/T0):
+    /// `dL_k/dt = rate L_k`, the disks following the affine field plus their peculiar motion (module
+    /// docs), with the drag rate `drag`. No stress is controlled and `max_strain_rate` does not apply
+    /// (the caller imposes the rate). The packing's `strain_rate` is set to `[rate, rate]` and left so;
+    /// set it back to zero before a fixed-cell run.
+    pub fn run_at_strain_rate(
+        &mut self,
+        packing: &mut Packing,
+        rate: f64,
+        drag: f64,
+        n: u64,
+    ) -> Result<(), DynamicsError> {
+        packing.strain_rate = [rate; 2];
+        match (self.law.has_rolling(), self.law.has_adhesion()) {
+            (true, true) => self.run_with::<true, true, false, true>(packing, [0.0; 2], drag, n),
+            (true, false) => self.run_with::<true, false, false, true>(packing, [0.0; 2], drag, n),
+            (false, true) => self.run_with::<false, true, false, true>(packing, [0.0; 2], drag, n),
+            (false, false) => {
+                self.run_with::<false, false, false, true>(packing, [0.0; 2], drag, n)
+            }
         }?;
         self.check_stable(packing)
     }
@@ -181,7 +220,14 @@ impl Integrator {
         Ok(())
     }
 
-    fn run_with<const ROLLING: bool, const ADHESION: bool, const BAROSTAT: bool>(
+    /// `BAROSTAT`: the Parrinello-Rahman cell; `IMPOSED`: the cell deforms at the packing's fixed
+    /// `strain_rate` (never both; neither is a fixed cell).
+    fn run_with<
+        const ROLLING: bool,
+        const ADHESION: bool,
+        const BAROSTAT: bool,
+        const IMPOSED: bool,
+    >(
         &mut self,
         p: &mut Packing,
         target: [f64; 2],
@@ -200,6 +246,11 @@ impl Integrator {
                 for k in 0..2 {
                     p.strain_rate[k] =
                         (p.strain_rate[k] + half * self.cell_acceleration[k]).clamp(-cap, cap);
+                    p.cell.lengths[k] *= (p.strain_rate[k] * dt).exp();
+                }
+            }
+            if IMPOSED {
+                for k in 0..2 {
                     p.cell.lengths[k] *= (p.strain_rate[k] * dt).exp();
                 }
             }

@@ -6,6 +6,7 @@
 
 pub mod aggregation;
 pub mod gas;
+pub mod tension;
 
 use crate::model::{Load, Packing, Residuals};
 use serde::Serialize;

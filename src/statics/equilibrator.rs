@@ -240,6 +240,12 @@ impl Equilibrator for StaticEquilibrator {
             let time = relaxation_time.min(self.max_time - (packing.time - start));
             let r = self.relax(packing, load, handoff, time, monitor)?;
             steps += r.steps;
+            // A relaxation with nothing to do at the criterion's own level: the state meets the
+            // criterion as the dynamics measures it, yet Newton did not converge from it. No time
+            // passes in this loop then, so it would never end: stop here (the report measures it).
+            if r.steps == 0 && handoff <= self.tolerance {
+                break;
+            }
             relaxation_time = (2.0 * relaxation_time).min(self.params.max_relaxation_time);
             handoff = (0.25 * handoff).max(self.tolerance);
         }

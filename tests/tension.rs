@@ -1,0 +1,213 @@
+//! Isotropic tension tests (`protocol::tension`, the `tension` command): the analytic strength of a
+//! bonded triangular crystal by the stepwise test with both equilibrators and by the smooth stretch, and
+//! the command on a tiny consolidation run (finite, positive strengths below Rumpf; the CSV columns).
+
+use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams};
+use cohpack::io::config::Config;
+use cohpack::model::{Cell, Grains, LawParams, Packing};
+use cohpack::protocol::tension::{
+    smooth_tension, stepwise_tension, GuardedDynamic, SmoothParams, StepwiseParams,
+};
+use cohpack::protocol::Silent;
+use cohpack::statics::equilibrator::{StabilityCheck, StaticEquilibrator};
+
+const SQRT3: f64 = 1.732_050_807_568_877_2;
+
+/// Equal disks (d = a) on a triangular lattice of `nx` by `ny` sites with the given spacing (`ny` even).
+fn triangular_crystal(nx: usize, ny: usize, spacing: f64) -> Packing {
+    let position = (0..nx * ny)
+        .map(|k| {
+            let (row, col) = (k / nx, k % nx);
+            [
+                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
+                (row as f64 + 0.5) / ny as f64,
+            ]
+        })
+        .collect();
+    let cell = Cell {
+        lengths: [nx as f64 * spacing, ny as f64 * spacing * SQRT3 / 2.0],
+    };
+    Packing::at_rest(cell, Grains::from_radii(vec![0.5; nx * ny]), position)
+}
+
+/// The bonded crystal at rest: every bond at `h0 = -F0/K_N`, where `F_N = 0`.
+fn bonded_crystal(law: &LawParams) -> Packing {
+    triangular_crystal(6, 6, 1.0 + law.rest_gap())
+}
+
+fn static_equilibrator(law: LawParams, budget: f64) -> StaticEquilibrator {
+    let c = Config::default();
+    StaticEquilibrator {
+        law,
+        params: c.statics,
+        dynamics: c.dynamics,
+        fire: c.fire,
+        stability: StabilityCheck {
+            tolerance: c.equilibrium.stability_tolerance,
+            modes: c.equilibrium.stability_modes,
+        },
+        tolerance: c.equilibrium.tolerance,
+        check_interval: c.equilibrium.check_interval,
+        max_time: budget,
+    }
+}
+
+fn dynamic_equilibrator(law: LawParams, budget: f64, max_strain: f64) -> GuardedDynamic {
+    let c = Config::default();
+    GuardedDynamic {
+        inner: DynamicEquilibrator {
+            law,
+            params: c.dynamics,
+            tolerance: c.equilibrium.tolerance,
+            check_interval: c.equilibrium.check_interval,
+            max_time: budget,
+        },
+        max_strain,
+    }
+}
+
+/// With every bond at `-F0` (at `h = 0`, `d = a`) the crystal carries `sqrt(3) F0 / a`; beyond, the
+/// adhesive branch softens and no equilibrium exists.
+#[test]
+fn stepwise_tension_of_a_bonded_crystal_finds_its_analytic_strength_with_both_equilibrators() {
+    for mu_r in [0.0, 0.005] {
+        let law = LawParams::paper(mu_r);
+        let crystal = bonded_crystal(&law);
+        let params = StepwiseParams {
+            first: 0.05,
+            growth: 10f64.powf(0.25),
+            precision: 1e-3,
+            max_strain: 0.01,
+            require_stable: true,
+            ..StepwiseParams::default()
+        };
+        let mut eq = static_equilibrator(law, 20.0);
+        let r = stepwise_tension(&mut eq, None, &crystal, &params, &mut Silent, &mut |_| {});
+        let lost = r.lost_at.expect("the crystal breaks");
+        assert!(
+            r.strength <= SQRT3 * (1.0 + 1e-6) && r.strength >= SQRT3 * (1.0 - 1e-3),
+            "mu_R = {mu_r}: static strength {} (lost at {lost}), steps {:?}",
+            r.strength,
+            r.steps
+        );
+        assert!(lost > SQRT3 * (1.0 - 1e-6) && lost - r.strength <= 1e-3 * lost);
+        // The strain at the strength: from h0 to (nearly) h = 0.
+        assert!(r.strain_at_strength > 0.0 && r.strain_at_strength < 1.1e-5);
+        // The dynamic route, without the stability check.
+        let params = StepwiseParams {
+            require_stable: false,
+            ..params
+        };
+        let mut eq = dynamic_equilibrator(law, 50.0, params.max_strain);
+        let r = stepwise_tension(&mut eq, None, &crystal, &params, &mut Silent, &mut |_| {});
+        assert!(
+            r.strength <= SQRT3 * (1.0 + 1e-6) && r.strength >= SQRT3 * (1.0 - 1e-3),
+            "mu_R = {mu_r}: dynamic strength {}, steps {:?}",
+            r.strength,
+            r.steps
+        );
+    }
+}
+
+#[test]
+fn a_smooth_stretch_of_the_bonded_crystal_peaks_at_its_strength() {
+    let law = LawParams::paper(0.005);
+    let crystal = bonded_crystal(&law);
+    let mut peaks = Vec::new();
+    for rate in [1e-4, 1e-5] {
+        let params = SmoothParams {
+            rate,
+            record_strain: 1e-7,
+            confirm_strain: 1e-4,
+            ..SmoothParams::default()
+        };
+        let r = smooth_tension(
+            law,
+            DynamicsParams::default(),
+            &crystal,
+            &params,
+            &mut Silent,
+        )
+        .unwrap();
+        assert!(r.fell, "rate {rate}: {:?}", r.curve.last());
+        println!(
+            "rate {rate:e}: peak {:.5} at strain {:.3e}, {} points",
+            r.peak_tension,
+            r.peak_strain,
+            r.curve.len()
+        );
+        peaks.push((r.peak_tension, r.peak_strain));
+    }
+    // The viscous normal force adds about alpha_N eps_dot a per bond (2 % at 1e-4 / T0).
+    assert!((peaks[0].0 / SQRT3 - 1.0).abs() < 0.03, "{peaks:?}");
+    assert!((peaks[1].0 / SQRT3 - 1.0).abs() < 0.005, "{peaks:?}");
+    for (_, strain) in &peaks {
+        assert!(*strain > 0.5e-5 && *strain < 2e-5, "{peaks:?}");
+    }
+}
+
+/// A tiny consolidation run (N = 80, two states a decade apart) and the command over its states.
+#[test]
+fn the_tension_command_writes_finite_positive_strengths_below_rumpf_and_the_figure() {
+    use cohpack::strength::{tension_command, TensionOptions, TENSION_COLUMNS};
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("run");
+    let config = Config::from_toml(
+        "",
+        "tiny",
+        &[
+            "sample.n=60".to_string(),
+            "sample.seed=4".to_string(),
+            "protocol.final_pressure=0.1".to_string(),
+            "protocol.steps_per_decade=1".to_string(),
+            "equilibrium.max_time=2000".to_string(),
+        ],
+    )
+    .unwrap();
+    let options = cohpack::run::RunOptions {
+        resume: false,
+        progress: false,
+    };
+    cohpack::run::run(&config, &run_dir, &options).unwrap();
+    let out = dir.path().join("tension");
+    let defaults = TensionOptions::default();
+    let topts = TensionOptions {
+        states: Some(vec![1]),
+        dynamic_budget: TENSION_DYNAMIC_BUDGET,
+        static_budget: TENSION_STATIC_BUDGET,
+        stepwise: StepwiseParams {
+            precision: 0.05,
+            ..defaults.stepwise
+        },
+        stepwise_static: TENSION_STATIC,
+        progress: false,
+        ..defaults
+    };
+    let results = tension_command(std::slice::from_ref(&run_dir), &out, &topts).unwrap();
+    let rows = &results[0].1;
+    assert_eq!(rows.len(), 1);
+    let r = &rows[0];
+    println!("{r:?}");
+    assert!((r.p_c - 0.1).abs() < 1e-9);
+    let mut estimates = vec![r.pt_stepwise_dynamic, r.pt_smooth, r.pt_lp];
+    if TENSION_STATIC {
+        estimates.push(r.pt_stepwise_static);
+    }
+    for x in estimates {
+        let x = x.expect("computed");
+        assert!(x.is_finite() && x > 0.0 && x < r.rumpf, "{r:?}");
+    }
+    assert!(r.peak_strain.unwrap() > 0.0);
+    // The table: exact columns, one row, no NaN.
+    let (header, cells) = cohpack::io::table::read_csv(&out.join("tension.csv")).unwrap();
+    assert_eq!(header, TENSION_COLUMNS);
+    assert_eq!(cells.len(), 1);
+    assert!(cells[0].iter().all(|c| !c.to_lowercase().contains("nan")));
+    assert!(out.join("tension.svg").exists() && out.join("tension.png").exists());
+    assert!(out.join("state-001-smooth.csv").exists());
+    assert!(out.join("state-001-stepwise.csv").exists());
+}
+
+const TENSION_DYNAMIC_BUDGET: f64 = 50.0;
+const TENSION_STATIC_BUDGET: f64 = 30.0;
+const TENSION_STATIC: bool = true;
