@@ -211,3 +211,118 @@ fn the_tension_command_writes_finite_positive_strengths_below_rumpf_and_the_figu
 const TENSION_DYNAMIC_BUDGET: f64 = 50.0;
 const TENSION_STATIC_BUDGET: f64 = 30.0;
 const TENSION_STATIC: bool = true;
+
+/// The N = 1400 equilibrium of `benches/data/rr-p1.json.gz` (`P* = 1`, `mu_R/a = 0.005`), unloaded to
+/// `P* = 0.01`: every estimate, printed (slow: `cargo test --test tension -- --ignored --nocapture`;
+/// `COHPACK_TENSION_SKIP=dynamic,static,smooth` skips methods).
+#[test]
+#[ignore]
+fn strengths_of_a_real_state() {
+    use cohpack::protocol::tension::unload;
+    use cohpack::statics::equilibrator::summary;
+    use cohpack::statics::limit::{limit_load, rumpf_estimate, LimitLoad};
+    use std::io::Read;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("benches/data/rr-p1.json.gz");
+    let mut json = Vec::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(&path).unwrap())
+        .read_to_end(&mut json)
+        .unwrap();
+    let data: cohpack::io::snapshot::SnapshotData = serde_json::from_slice(&json).unwrap();
+    let mut packing = data.into_packing("rr-p1").unwrap();
+    let skip = std::env::var("COHPACK_TENSION_SKIP").unwrap_or_default();
+    let law = LawParams::paper(0.005);
+    let t0 = std::time::Instant::now();
+    let mut eq = static_equilibrator(law, 5000.0);
+    // One unloading step (nearly elastic; each static state is checked for stability, which costs
+    // most of the time at N = 1400): COHPACK_TENSION_UNLOAD_STEPS per decade (default 0.25: one step).
+    let per_decade: f64 = std::env::var("COHPACK_TENSION_UNLOAD_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0.25);
+    let reports = unload(&mut eq, &mut packing, 1.0, 0.01, per_decade, &mut Silent).unwrap();
+    println!(
+        "unloaded in {} steps ({} in equilibrium), Phi {:.4}, z {:.3}, {:.1} s",
+        reports.len(),
+        reports.iter().filter(|r| r.equilibrium).count(),
+        packing.solid_fraction(),
+        packing.coordination(),
+        t0.elapsed().as_secs_f64()
+    );
+    let rumpf = rumpf_estimate(&packing);
+    let lp = limit_load(&packing, &law, LimitLoad::IsotropicTension)
+        .unwrap()
+        .load_factor;
+    println!("Rumpf {rumpf:.4}, LP {lp:?}");
+    if !skip.contains("smooth") {
+        let t = std::time::Instant::now();
+        let r = smooth_tension(
+            law,
+            DynamicsParams::default(),
+            &packing,
+            &SmoothParams::default(),
+            &mut Silent,
+        )
+        .unwrap();
+        println!(
+            "smooth: peak {:.5} at strain {:.3e} (fell {}), {:.1} s",
+            r.peak_tension,
+            r.peak_strain,
+            r.fell,
+            t.elapsed().as_secs_f64()
+        );
+    }
+    let params = StepwiseParams {
+        first: 0.005 * rumpf,
+        ..StepwiseParams::default()
+    };
+    let mut print = |s: &cohpack::protocol::tension::TensionStep| {
+        println!(
+            "  t = {:.5}{}: {} (strain {:.2e}, {:.1} T0)",
+            s.tension,
+            if s.bisection { " (bisection)" } else { "" },
+            s.loss
+                .as_ref()
+                .map_or("sustained".into(), |l| l.to_string()),
+            s.strain,
+            s.simulated_time
+        )
+    };
+    if !skip.contains("static") {
+        let t = std::time::Instant::now();
+        let check = StabilityCheck {
+            tolerance: 1e-9,
+            modes: 6,
+        };
+        let check = move |p: &Packing, load| summary(&check.run(&law, p, load));
+        let mut eq = static_equilibrator(law, 100.0);
+        let params = StepwiseParams {
+            require_stable: true,
+            ..params
+        };
+        let r = stepwise_tension(
+            &mut eq,
+            Some(&check),
+            &packing,
+            &params,
+            &mut Silent,
+            &mut print,
+        );
+        println!(
+            "stepwise static: {:.5} (lost at {:?}), {:.1} s",
+            r.strength,
+            r.lost_at,
+            t.elapsed().as_secs_f64()
+        );
+    }
+    if !skip.contains("dynamic") {
+        let t = std::time::Instant::now();
+        let mut eq = dynamic_equilibrator(law, 200.0, params.max_strain);
+        let r = stepwise_tension(&mut eq, None, &packing, &params, &mut Silent, &mut print);
+        println!(
+            "stepwise dynamic: {:.5} (lost at {:?}), {:.1} s",
+            r.strength,
+            r.lost_at,
+            t.elapsed().as_secs_f64()
+        );
+    }
+}
