@@ -23,24 +23,9 @@ use rand_distr::{Distribution, Normal};
 use std::f64::consts::PI;
 
 // ---------------------------------------------------------------------------------------------------------
-// Helpers
+mod common;
 
-/// Equal disks of radius `radius` on a triangular lattice of `nx` by `ny` sites (`ny` even).
-fn triangular_crystal(nx: usize, ny: usize, spacing: f64, radius: f64) -> Packing {
-    let position = (0..nx * ny)
-        .map(|k| {
-            let (row, col) = (k / nx, k % nx);
-            [
-                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                (row as f64 + 0.5) / ny as f64,
-            ]
-        })
-        .collect();
-    let cell = Cell {
-        lengths: [nx as f64 * spacing, ny as f64 * spacing * 3f64.sqrt() / 2.0],
-    };
-    Packing::at_rest(cell, Grains::from_radii(vec![radius; nx * ny]), position)
-}
+// Helpers
 
 /// A stored equilibrated packing of `benches/data/` (N = 1400).
 fn bench_packing(name: &str) -> Packing {
@@ -400,7 +385,7 @@ fn one_disk_scatters_its_form_factor_squared() {
 #[test]
 fn a_triangular_crystal_has_bragg_peaks_where_they_belong_and_nothing_elsewhere() {
     let (nx, ny, b, r) = (12usize, 14usize, 1.0, 0.5);
-    let crystal = triangular_crystal(nx, ny, b, r);
+    let crystal = common::triangular_crystal_of(nx, ny, b, r);
     let sample = Scatterers::from_packing(&crystal).unwrap();
     let n = crystal.len() as f64;
     let w = PI * r * r;
@@ -847,7 +832,7 @@ fn rattlers_are_removed_iteratively() {
 /// A crystal whose contacts all carry the normal force `normal_force` (units of F0).
 fn loaded_crystal(law: &LawParams, normal_force: f64) -> Packing {
     let overlap = (normal_force + law.adhesion_force) / law.normal_stiffness;
-    triangular_crystal(10, 12, 1.0 - overlap, 0.5)
+    common::triangular_crystal_of(10, 12, 1.0 - overlap, 0.5)
 }
 
 #[test]

@@ -10,28 +10,16 @@ use cohpack::ensemble::{average_at_equal_pressure, merge, CurvePoint};
 use cohpack::io::config::Config;
 use cohpack::io::report::Reference;
 use cohpack::io::table::read_csv;
-use cohpack::run::{run, run_one_sample, RunOptions, STATE_COLUMNS};
+use cohpack::run::{run, run_one_sample, STATE_COLUMNS};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-fn tiny_config(extra: &[&str]) -> Config {
-    let mut overrides: Vec<String> = [
-        "sample.n=60",
-        "sample.seed=4",
-        "protocol.final_pressure=0.0422",
-        "equilibrium.max_time=2000",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    overrides.extend(extra.iter().map(|s| s.to_string()));
-    Config::from_toml("", "tiny", &overrides).unwrap()
-}
+mod common;
+use common::QUIET;
 
-const QUIET: RunOptions = RunOptions {
-    resume: false,
-    progress: false,
-};
+fn tiny_config(extra: &[&str]) -> Config {
+    common::small_config(60, extra)
+}
 
 /// The runs every test reads (made once): an ensemble of 2 samples run in parallel (`ensemble/`), the
 /// same two samples run alone (`alone-K/sample-K`), and one sample without rolling resistance

@@ -16,22 +16,8 @@ use std::f64::consts::PI;
 
 const SQRT3: f64 = 1.732_050_807_568_877_2;
 
-/// Equal disks (d = a) on a triangular lattice of `nx` by `ny` sites with the given spacing (`ny` even).
-fn triangular_crystal(nx: usize, ny: usize, spacing: f64) -> Packing {
-    let position = (0..nx * ny)
-        .map(|k| {
-            let (row, col) = (k / nx, k % nx);
-            [
-                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                (row as f64 + 0.5) / ny as f64,
-            ]
-        })
-        .collect();
-    let cell = Cell {
-        lengths: [nx as f64 * spacing, ny as f64 * spacing * SQRT3 / 2.0],
-    };
-    Packing::at_rest(cell, Grains::from_radii(vec![0.5; nx * ny]), position)
-}
+mod common;
+use common::triangular_crystal;
 
 /// Equal disks (d = a) on an `n` by `n` square lattice with the given spacing.
 fn square_lattice(n: usize, spacing: f64) -> Packing {

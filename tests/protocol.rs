@@ -6,24 +6,12 @@ use cohpack::protocol::{plan, ramp, Stage};
 use cohpack::run::{refine_states, run, run_sample, run_unloading, RunOptions, STATE_COLUMNS};
 use std::path::Path;
 
-fn small_config(extra: &[&str]) -> Config {
-    let mut overrides: Vec<String> = [
-        "sample.n=80",
-        "sample.seed=4",
-        "protocol.final_pressure=0.0422",
-        "equilibrium.max_time=2000",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    overrides.extend(extra.iter().map(|s| s.to_string()));
-    Config::from_toml("", "small", &overrides).unwrap()
-}
+mod common;
+use common::QUIET;
 
-const QUIET: RunOptions = RunOptions {
-    resume: false,
-    progress: false,
-};
+fn small_config(extra: &[&str]) -> Config {
+    common::small_config(80, extra)
+}
 
 fn files_equal(a: &Path, b: &Path) {
     let (x, y) = (std::fs::read(a).unwrap(), std::fs::read(b).unwrap());

@@ -8,26 +8,8 @@ use cohpack::protocol::{gas, Silent};
 use cohpack::statics::assemble::StaticProblem;
 use rand::RngExt;
 
-/// Equal disks (d = a) on a triangular lattice of `nx` by `ny` sites with the given spacing.
-fn triangular_crystal(nx: usize, ny: usize, spacing: f64) -> Packing {
-    let position = (0..nx * ny)
-        .map(|k| {
-            let (row, col) = (k / nx, k % nx);
-            [
-                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                (row as f64 + 0.5) / ny as f64,
-            ]
-        })
-        .collect();
-    let cell = cohpack::model::Cell {
-        lengths: [nx as f64 * spacing, ny as f64 * spacing * 3f64.sqrt() / 2.0],
-    };
-    Packing::at_rest(
-        cell,
-        cohpack::model::Grains::from_radii(vec![0.5; nx * ny]),
-        position,
-    )
-}
+mod common;
+use common::triangular_crystal;
 
 /// A small aggregated packing with contacts, attractive pairs and springs well inside their caps.
 fn aggregated(law: &LawParams) -> Packing {

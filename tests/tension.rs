@@ -4,7 +4,7 @@
 
 use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams};
 use cohpack::io::config::Config;
-use cohpack::model::{Cell, Grains, LawParams, Packing};
+use cohpack::model::{LawParams, Packing};
 use cohpack::protocol::tension::{
     smooth_tension, stepwise_tension, GuardedDynamic, SmoothParams, StepwiseParams,
 };
@@ -13,22 +13,8 @@ use cohpack::statics::equilibrator::{StabilityCheck, StaticEquilibrator};
 
 const SQRT3: f64 = 1.732_050_807_568_877_2;
 
-/// Equal disks (d = a) on a triangular lattice of `nx` by `ny` sites with the given spacing (`ny` even).
-fn triangular_crystal(nx: usize, ny: usize, spacing: f64) -> Packing {
-    let position = (0..nx * ny)
-        .map(|k| {
-            let (row, col) = (k / nx, k % nx);
-            [
-                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                (row as f64 + 0.5) / ny as f64,
-            ]
-        })
-        .collect();
-    let cell = Cell {
-        lengths: [nx as f64 * spacing, ny as f64 * spacing * SQRT3 / 2.0],
-    };
-    Packing::at_rest(cell, Grains::from_radii(vec![0.5; nx * ny]), position)
-}
+mod common;
+use common::triangular_crystal;
 
 /// The bonded crystal at rest: every bond at `h0 = -F0/K_N`, where `F_N = 0`.
 fn bonded_crystal(law: &LawParams) -> Packing {

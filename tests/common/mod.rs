@@ -1,0 +1,47 @@
+//! What the integration tests share: hand-made packings and small run configurations.
+#![allow(dead_code)] // each test file uses a part of it
+
+use cohpack::io::config::Config;
+use cohpack::model::{Cell, Grains, Packing};
+use cohpack::run::RunOptions;
+
+/// Disks of radius `radius` on a triangular lattice of `nx` by `ny` sites with the given spacing (`ny`
+/// even for a periodic lattice).
+pub fn triangular_crystal_of(nx: usize, ny: usize, spacing: f64, radius: f64) -> Packing {
+    let position = (0..nx * ny)
+        .map(|k| {
+            let (row, col) = (k / nx, k % nx);
+            [
+                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
+                (row as f64 + 0.5) / ny as f64,
+            ]
+        })
+        .collect();
+    let cell = Cell {
+        lengths: [nx as f64 * spacing, ny as f64 * spacing * 3f64.sqrt() / 2.0],
+    };
+    Packing::at_rest(cell, Grains::from_radii(vec![radius; nx * ny]), position)
+}
+
+/// Equal disks (d = a) on a triangular lattice of `nx` by `ny` sites with the given spacing.
+pub fn triangular_crystal(nx: usize, ny: usize, spacing: f64) -> Packing {
+    triangular_crystal_of(nx, ny, spacing, 0.5)
+}
+
+/// A whole protocol small enough for a test: `n` disks, seed 4, the ramp 0.01 -> 0.0422 (6 states), then
+/// the `extra` overrides.
+pub fn small_config(n: usize, extra: &[&str]) -> Config {
+    let mut overrides: Vec<String> = vec![
+        format!("sample.n={n}"),
+        "sample.seed=4".into(),
+        "protocol.final_pressure=0.0422".into(),
+        "equilibrium.max_time=2000".into(),
+    ];
+    overrides.extend(extra.iter().map(|s| s.to_string()));
+    Config::from_toml("", "small", &overrides).unwrap()
+}
+
+pub const QUIET: RunOptions = RunOptions {
+    resume: false,
+    progress: false,
+};
