@@ -17,21 +17,23 @@ pub struct DynamicEquilibrator {
     pub max_time: f64,
 }
 
-impl Equilibrator for DynamicEquilibrator {
-    fn name(&self) -> &'static str {
-        "dynamic"
-    }
-
-    fn equilibrate(
-        &mut self,
+impl DynamicEquilibrator {
+    /// Integrate until the criterion holds, the time budget is spent, or `stop` holds for the packing
+    /// (checked with the criterion, every `check_interval` steps).
+    pub fn equilibrate_unless(
+        &self,
         packing: &mut Packing,
         load: Load,
         monitor: &mut dyn Monitor,
+        stop: &dyn Fn(&Packing) -> bool,
     ) -> Result<EquilibriumReport, SolverError> {
         let start = packing.time;
         let mut it = Integrator::new(self.law, self.params, packing)?;
         let mut residuals = it.residuals(packing, &load);
-        while !residuals.is_equilibrium(self.tolerance) && packing.time - start < self.max_time {
+        while !residuals.is_equilibrium(self.tolerance)
+            && packing.time - start < self.max_time
+            && !stop(packing)
+        {
             it.run(packing, &load, self.params.drag, self.check_interval)?;
             residuals = it.residuals(packing, &load);
             monitor.update(&Progress {
@@ -52,5 +54,20 @@ impl Equilibrator for DynamicEquilibrator {
             counts: Default::default(),
             stability: None,
         })
+    }
+}
+
+impl Equilibrator for DynamicEquilibrator {
+    fn name(&self) -> &'static str {
+        "dynamic"
+    }
+
+    fn equilibrate(
+        &mut self,
+        packing: &mut Packing,
+        load: Load,
+        monitor: &mut dyn Monitor,
+    ) -> Result<EquilibriumReport, SolverError> {
+        self.equilibrate_unless(packing, load, monitor, &|_| false)
     }
 }

@@ -69,34 +69,10 @@ impl Equilibrator for GuardedDynamic {
         load: Load,
         monitor: &mut dyn Monitor,
     ) -> Result<EquilibriumReport, SolverError> {
-        let e = &self.inner;
-        let start = packing.time;
         let reference = packing.cell.lengths;
-        let mut it = Integrator::new(e.law, e.params, packing)?;
-        let mut residuals = it.residuals(packing, &load);
-        while !residuals.is_equilibrium(e.tolerance)
-            && packing.time - start < e.max_time
-            && cell_strain(packing, reference) <= self.max_strain
-        {
-            it.run(packing, &load, e.params.drag, e.check_interval)?;
-            residuals = it.residuals(packing, &load);
-            monitor.update(&Progress {
-                time: packing.time - start,
-                steps: it.steps,
-                relative_residual: residuals.relative(),
-                clusters: None,
-            });
-        }
-        it.store_history(packing);
-        Ok(EquilibriumReport {
-            residuals,
-            equilibrium: residuals.is_equilibrium(e.tolerance),
-            steps: it.steps,
-            simulated_time: packing.time - start,
-            pressure: pressure(&it.stress(packing)),
-            contacts: it.forces.contacts,
-            counts: Default::default(),
-            stability: None,
+        let max_strain = self.max_strain;
+        self.inner.equilibrate_unless(packing, load, monitor, &|p| {
+            cell_strain(p, reference) > max_strain
         })
     }
 }
