@@ -118,22 +118,40 @@ pub fn dense_stability(
     }
 }
 
-/// The symmetric part of the tangent at the state, disk 0's translation removed (`n - 2` rows).
-fn symmetric_part(problem: &StaticProblem) -> SparseColMat<usize, f64> {
+/// The symmetric part of the tangent at the state, disk 0's translation removed, restricted to the
+/// degrees of freedom that carry any stiffness; with the full index (in `0..n`) of each row kept, and
+/// the number of degrees of freedom left out (each an exact zero mode: a free disk's translations and
+/// rotation, a rotation held by nothing). Taking them out also keeps the Krylov iteration away from the
+/// exactly degenerate invariant subspace they span.
+fn symmetric_part(problem: &StaticProblem) -> (SparseColMat<usize, f64>, Vec<usize>, usize) {
     let n = problem.dofs();
     let e = problem.evaluate(&vec![0.0; n], true);
-    let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(2 * e.stiffness.len());
+    let mut entries: Vec<(usize, usize, f64)> = Vec::with_capacity(2 * e.stiffness.len());
+    let mut stiff = vec![false; n];
     for (p, &v) in problem.pattern().iter().zip(&e.stiffness) {
         if p.row < 2 || p.col < 2 || v == 0.0 {
             continue;
         }
-        triplets.push(Triplet::new(p.row - 2, p.col - 2, 0.5 * v));
-        triplets.push(Triplet::new(p.col - 2, p.row - 2, 0.5 * v));
+        stiff[p.row] = true;
+        stiff[p.col] = true;
+        entries.push((p.row, p.col, 0.5 * v));
+    }
+    let active: Vec<usize> = (2..n).filter(|&k| stiff[k]).collect();
+    let mut index = vec![usize::MAX; n];
+    for (r, &k) in active.iter().enumerate() {
+        index[k] = r;
+    }
+    let mut triplets: Vec<Triplet<usize, usize, f64>> = Vec::with_capacity(2 * entries.len());
+    for (row, col, v) in entries {
+        triplets.push(Triplet::new(index[row], index[col], v));
+        triplets.push(Triplet::new(index[col], index[row], v));
     }
     // Every diagonal entry exists, so that shifting the diagonal is a refill of values.
-    triplets.extend((0..n - 2).map(|k| Triplet::new(k, k, 0.0)));
-    SparseColMat::try_new_from_triplets(n - 2, n - 2, &triplets)
-        .expect("indices are within the matrix")
+    let m = active.len();
+    triplets.extend((0..m).map(|k| Triplet::new(k, k, 0.0)));
+    let k = SparseColMat::try_new_from_triplets(m, m, &triplets)
+        .expect("indices are within the matrix");
+    (k, active, n - 2 - m)
 }
 
 /// `K_s + sigma I` for a matrix whose diagonal entries all exist.
@@ -211,7 +229,13 @@ fn shift_invert_lanczos(
         max_dim: (2 * count).max(32).min(m - 1),
         ..Default::default()
     };
-    let v0 = faer::Col::<f64>::from_fn(m, |r| 1.0 + ((r * 104729) % 17) as f64 / 17.0);
+    // A deterministic, unstructured start vector (splitmix64 of the row index).
+    let v0 = faer::Col::<f64>::from_fn(m, |r| {
+        let mut z = (r as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        0.5 + (z ^ (z >> 31)) as f64 / u64::MAX as f64
+    });
     let mut buffer = MemBuffer::new(partial_self_adjoint_eigen_scratch(
         &op,
         count,
@@ -242,7 +266,7 @@ pub fn sparse_stability(
 ) -> StabilityReport {
     faer::set_global_parallelism(Par::Seq);
     let problem = StaticProblem::new(*law, load, packing, 0.0);
-    let k = symmetric_part(&problem);
+    let (k, active, free) = symmetric_part(&problem);
     let m = k.nrows();
     let largest = largest_eigenvalue(&k);
     let unfinished = |largest: f64| StabilityReport {
@@ -259,9 +283,9 @@ pub fn sparse_stability(
     if m == 0 || k.val().iter().all(|&v| v == 0.0) {
         // No stiffness at all (disks apart): every mode is floppy.
         return StabilityReport {
-            lowest: vec![0.0; count.clamp(1, m.max(1))],
+            lowest: vec![0.0; count.clamp(1, (m + free).max(1))],
             largest: 0.0,
-            floppy_modes: m,
+            floppy_modes: m + free,
             negative_modes: 0,
             verdict: Verdict::Marginal,
             saturated: false,
@@ -302,24 +326,28 @@ pub fn sparse_stability(
         shift_invert_lanczos(factor, m, vectors.as_mut(), &mut mu)
     };
     let mut pairs: Vec<(f64, usize)> = (0..found).map(|c| (1.0 / mu[c] - sigma, c)).collect();
-
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let lowest: Vec<f64> = pairs.iter().map(|p| p.0).collect();
-    let mut negative_modes = lowest.iter().filter(|&&l| l < -scale).count();
+    let computed: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+    let mut negative_modes = computed.iter().filter(|&&l| l < -scale).count();
     if !positive_at_threshold {
         negative_modes = negative_modes.max(1);
     }
-    let floppy_modes = lowest.iter().filter(|&&l| l.abs() <= scale).count();
+    let floppy_modes = free + computed.iter().filter(|&&l| l.abs() <= scale).count();
+    // The left-out degrees of freedom are exact zeros among the lowest eigenvalues.
+    let mut lowest = computed.clone();
+    lowest.extend(std::iter::repeat_n(0.0, free.min(count)));
+    lowest.sort_by(|a, b| a.total_cmp(b));
+    lowest.truncate(count);
     let lowest_mode = pairs.first().map(|&(_, c)| {
-        let mut v = vec![0.0; m + 2];
-        for r in 0..m {
-            v[r + 2] = vectors[(r, c)];
+        let mut v = vec![0.0; problem.dofs()];
+        for (r, &full) in active.iter().enumerate() {
+            v[full] = vectors[(r, c)];
         }
         v
     });
     let finite = lowest.iter().all(|l| l.is_finite()) && !lowest.is_empty();
     StabilityReport {
-        saturated: negative_modes + floppy_modes >= found,
+        saturated: negative_modes + floppy_modes - free >= found,
         lowest: if lowest.is_empty() {
             vec![f64::NAN]
         } else {
