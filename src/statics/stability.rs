@@ -19,22 +19,18 @@
 //! - [`sparse_stability`], for any N: the largest eigenvalue by power iteration; a sparse Cholesky of
 //!   `K_s + sigma I` with `sigma = tol lambda_max`, which succeeds exactly when no eigenvalue lies below
 //!   `-tol lambda_max` (the inertia test: a failed pivot means a negative mode); then the `count` lowest
-//!   eigenpairs by shift-invert Lanczos (faer's Krylov-Schur on `(K_s + sigma I)^-1`, the factor reused
-//!   for every solve), with the shift raised by decades until the factorisation succeeds when the state
+//!   eigenpairs by shift-invert Lanczos (full reorthogonalisation, a bounded number of steps, on
+//!   `(K_s + sigma I)^-1` with the factor reused for every solve; faer's Krylov-Schur hung on exactly
+//!   degenerate spectra), with the shift raised by decades until the factorisation succeeds when the state
 //!   is unstable. Floppy and negative modes are counted among those `count` eigenvalues; when all of
 //!   them are floppy or negative the count is a lower bound (`saturated`).
 
 use super::assemble::StaticProblem;
 use crate::model::{LawParams, Load, Packing};
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::solvers::Solve;
-use faer::matrix_free::eigen::{
-    partial_self_adjoint_eigen, partial_self_adjoint_eigen_scratch, PartialEigenParams,
-};
-use faer::matrix_free::LinOp;
 use faer::sparse::linalg::solvers::Llt;
 use faer::sparse::{SparseColMat, Triplet};
-use faer::{Mat, MatMut, MatRef, Par, Side};
+use faer::{Mat, MatMut, Par, Side};
 use serde::Serialize;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
@@ -190,69 +186,79 @@ fn largest_eigenvalue(k: &SparseColMat<usize, f64>) -> f64 {
     lambda
 }
 
-/// `(K_s + sigma I)^-1` as a linear operator, applied with a sparse Cholesky factor.
-#[derive(Debug)]
-struct ShiftInvert {
-    factor: Llt<usize, f64>,
-    dim: usize,
-}
-
-impl LinOp<f64> for ShiftInvert {
-    fn apply_scratch(&self, _rhs_ncols: usize, _par: Par) -> StackReq {
-        StackReq::EMPTY
-    }
-    fn nrows(&self) -> usize {
-        self.dim
-    }
-    fn ncols(&self) -> usize {
-        self.dim
-    }
-    fn apply(&self, mut out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, _par: Par, _: &mut MemStack) {
-        out.copy_from(rhs);
-        self.factor.solve_in_place(out);
-    }
-    fn conj_apply(&self, out: MatMut<'_, f64>, rhs: MatRef<'_, f64>, par: Par, s: &mut MemStack) {
-        self.apply(out, rhs, par, s);
-    }
-}
-
-/// The largest eigenvalues `mu` of `(K_s + sigma I)^-1` and their vectors; returns how many converged.
+/// The largest eigenvalues `mu` of `(K_s + sigma I)^-1` and their vectors, by Lanczos with full
+/// reorthogonalisation on the Cholesky factor (a bounded number of steps, no restart: it always ends);
+/// returns how many were computed.
 fn shift_invert_lanczos(
     factor: Llt<usize, f64>,
     m: usize,
-    vectors: MatMut<'_, f64>,
+    mut vectors: MatMut<'_, f64>,
     mu: &mut [f64],
 ) -> usize {
     let count = mu.len();
-    let op = ShiftInvert { factor, dim: m };
-    let params = PartialEigenParams {
-        max_dim: (2 * count).max(32).min(m - 1),
-        ..Default::default()
-    };
+    let steps = (8 * count).max(60).min(m);
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     // A deterministic, unstructured start vector (splitmix64 of the row index).
-    let v0 = faer::Col::<f64>::from_fn(m, |r| {
-        let mut z = (r as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        0.5 + (z ^ (z >> 31)) as f64 / u64::MAX as f64
+    let mut v: Vec<f64> = (0..m)
+        .map(|r| {
+            let mut z = (r as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            0.5 + (z ^ (z >> 31)) as f64 / u64::MAX as f64
+        })
+        .collect();
+    let norm = dot(&v, &v).sqrt();
+    v.iter_mut().for_each(|x| *x /= norm);
+    let (mut basis, mut alpha, mut beta): (Vec<Vec<f64>>, Vec<f64>, Vec<f64>) =
+        (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..steps {
+        let mut w = Mat::<f64>::from_fn(m, 1, |r, _| v[r]);
+        factor.solve_in_place(w.as_mut());
+        let mut w: Vec<f64> = (0..m).map(|r| w[(r, 0)]).collect();
+        if w.iter().any(|x| !x.is_finite()) {
+            break;
+        }
+        let a = dot(&w, &v);
+        alpha.push(a);
+        basis.push(std::mem::take(&mut v));
+        for _ in 0..2 {
+            for b in &basis {
+                let c = dot(&w, b);
+                w.iter_mut().zip(b).for_each(|(x, y)| *x -= c * y);
+            }
+        }
+        let next = dot(&w, &w).sqrt();
+        if j + 1 == steps || next.is_nan() || next <= 1e-12 * a.abs() {
+            break;
+        }
+        beta.push(next);
+        v = w.into_iter().map(|x| x / next).collect();
+    }
+    let k = alpha.len();
+    if k == 0 {
+        return 0;
+    }
+    let t = Mat::<f64>::from_fn(k, k, |r, c| {
+        if r == c {
+            alpha[r]
+        } else if r + 1 == c || c + 1 == r {
+            beta[r.min(c)]
+        } else {
+            0.0
+        }
     });
-    let mut buffer = MemBuffer::new(partial_self_adjoint_eigen_scratch(
-        &op,
-        count,
-        Par::Seq,
-        params,
-    ));
-    let info = partial_self_adjoint_eigen(
-        vectors,
-        mu,
-        &op,
-        v0.as_ref(),
-        1e-10,
-        Par::Seq,
-        MemStack::new(&mut buffer),
-        params,
-    );
-    info.n_converged_eigen.min(count)
+    let Ok(eigen) = t.self_adjoint_eigen(Side::Lower) else {
+        return 0;
+    };
+    let found = count.min(k);
+    for c in 0..found {
+        let idx = k - 1 - c;
+        mu[c] = eigen.S()[idx];
+        for r in 0..m {
+            vectors[(r, c)] = (0..k).map(|j| basis[j][r] * eigen.U()[(j, idx)]).sum();
+        }
+    }
+    found
 }
 
 /// Sparse stability analysis (see the module docs); `tol` is relative to the largest eigenvalue and
@@ -312,7 +318,7 @@ pub fn sparse_stability(
     let count = count.clamp(1, m);
     let (mut vectors, mut mu) = (Mat::<f64>::zeros(m, count), vec![0.0; count]);
     let found = if m < 64 {
-        // Krylov-Schur needs a subspace smaller than the space: a tiny system is solved densely.
+        // A tiny system is solved densely.
         let eigen = k
             .to_dense()
             .self_adjoint_eigen(Side::Lower)
