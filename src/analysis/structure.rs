@@ -49,7 +49,7 @@
 //! packings of this model (N = 1400, P* = 0.01 and 1, with and without rolling resistance) the identity
 //! overestimates `<F_N>` by 3 to 5 %.
 
-use crate::model::law::{adhesive_normal_force, elastic_normal_force, LawParams};
+use crate::model::law::{adhesive_normal_force, contact_force, LawParams, PairIncrement};
 use crate::model::neighbors::candidate_pairs;
 use crate::model::{Load, Packing};
 use serde::{Deserialize, Serialize};
@@ -160,22 +160,33 @@ pub fn interacting_pairs(law: &LawParams, packing: &Packing) -> Vec<InteractingP
             let (vi, vj) = (packing.velocity[iu], packing.velocity[ju]);
             let gap_rate = (vj[0] - vi[0] + e0 * l[0]) * n[0] + (vj[1] - vi[1] + e1 * l[1]) * n[1];
             let (mi, mj) = (g.mass[iu], g.mass[ju]);
-            let viscous = -law.dashpot(mi * mj / (mi + mj)) * gap_rate;
-            let adhesive = adhesive_normal_force(law, gap);
-            let history = packing
+            let dashpot = law.dashpot(mi * mj / (mi + mj));
+            let mut history = packing
                 .contacts
                 .binary_search_by_key(&(i, j), |c| (c.i, c.j))
                 .map(|k| packing.contacts[k].history)
                 .unwrap_or_default();
-            (
-                elastic_normal_force(law, gap) + adhesive + viscous,
-                history.tangential_force,
-                if law.has_rolling() {
-                    history.rolling_moment
-                } else {
-                    0.0
-                },
-            )
+            // The law itself, with no spring increment: the forces the force loop gives this state.
+            let increment = PairIncrement {
+                gap_rate,
+                tangential_displacement: 0.0,
+                relative_rotation: 0.0,
+            };
+            let f = match (law.has_rolling(), law.has_adhesion()) {
+                (true, true) => {
+                    contact_force::<true, true>(law, gap, &increment, dashpot, &mut history)
+                }
+                (true, false) => {
+                    contact_force::<true, false>(law, gap, &increment, dashpot, &mut history)
+                }
+                (false, true) => {
+                    contact_force::<false, true>(law, gap, &increment, dashpot, &mut history)
+                }
+                (false, false) => {
+                    contact_force::<false, false>(law, gap, &increment, dashpot, &mut history)
+                }
+            };
+            (f.normal_force, f.tangential_force, f.rolling_moment)
         };
         out.push(InteractingPair {
             i,
