@@ -41,10 +41,10 @@ fn equilibrators(law: LawParams) -> Vec<(&'static str, Box<dyn Equilibrator>)> {
                 params: StaticParams::default(),
                 dynamics: DynamicsParams::default(),
                 fire: Default::default(),
-                stability: StabilityCheck {
+                stability: Some(StabilityCheck {
                     tolerance: 1e-9,
                     modes: 6,
-                },
+                }),
                 tolerance: 1e-4,
                 check_interval: 200,
                 max_time: 5000.0,

@@ -10,9 +10,9 @@
 use crate::io::config::{Config, Solver};
 use crate::io::plot::{Chart, Series};
 use crate::io::table::write_csv;
-use crate::model::Load;
+use crate::model::{Load, Packing};
 use crate::protocol::{ramp, PlannedState, Stage};
-use crate::run::{load_state, run_plan, run_sample, RunError, RunOptions, StateRow};
+use crate::run::{load_state, run_plan, run_sample, RunError, RunOptions, SampleSummary, StateRow};
 use crate::statics::assemble::StaticProblem;
 use crate::statics::newton::relative_residual;
 use std::path::Path;
@@ -78,29 +78,50 @@ impl CrossRow {
     }
 }
 
+/// The assembled state that both ramps start from: gas, aggregation and assembly at
+/// `protocol.assembly_pressure` with the dynamics, run (or resumed) into `dir`. Returns the run's
+/// summary and the assembled packing.
+pub fn assembled_start(
+    config: &Config,
+    dir: &Path,
+    options: &RunOptions,
+) -> Result<(SampleSummary, Packing), RunError> {
+    let mut assembly = config.clone();
+    assembly.protocol.final_pressure = config.protocol.assembly_pressure;
+    assembly.protocol.unload_to = None;
+    assembly.equilibrium.solver = Solver::Dynamic;
+    assembly.sample.samples = 1;
+    let assembled = run_sample(&assembly, 0, dir, options)?;
+    let start = load_state(dir, 0)?;
+    Ok((assembled, start))
+}
+
+/// The consolidation ramp after the assembly state, up to `until` (`protocol.final_pressure` when
+/// `None`).
+pub fn consolidation_plan(config: &Config, until: Option<f64>) -> Vec<PlannedState> {
+    let p = &config.protocol;
+    ramp(
+        p.assembly_pressure,
+        until.unwrap_or(p.final_pressure),
+        p.steps_per_decade,
+    )
+    .into_iter()
+    .skip(1)
+    .map(|pressure| PlannedState {
+        stage: Stage::Consolidation,
+        pressure,
+    })
+    .collect()
+}
+
 /// Run the cross-validation of `config` into `out` (see the module docs).
 pub fn crossval(
     config: &Config,
     out: &Path,
     options: &RunOptions,
 ) -> Result<Vec<CrossRow>, RunError> {
-    let p = &config.protocol;
-    let mut assembly = config.clone();
-    assembly.protocol.final_pressure = p.assembly_pressure;
-    assembly.protocol.unload_to = None;
-    assembly.equilibrium.solver = Solver::Dynamic;
-    assembly.sample.samples = 1;
-    let assembly_dir = out.join("assembly");
-    let assembled = run_sample(&assembly, 0, &assembly_dir, options)?;
-    let start = load_state(&assembly_dir, 0)?;
-    let plan: Vec<PlannedState> = ramp(p.assembly_pressure, p.final_pressure, p.steps_per_decade)
-        .into_iter()
-        .skip(1)
-        .map(|pressure| PlannedState {
-            stage: Stage::Consolidation,
-            pressure,
-        })
-        .collect();
+    let (assembled, start) = assembled_start(config, &out.join("assembly"), options)?;
+    let plan = consolidation_plan(config, None);
     let mut ramps = Vec::new();
     for solver in [Solver::Dynamic, Solver::Static] {
         let mut c = config.clone();

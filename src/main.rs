@@ -46,6 +46,37 @@ enum Command {
         #[arg(long, value_name = "K")]
         sample: Option<usize>,
     },
+    /// Run time against error: the consolidation ramp with several solvers and tolerances from one
+    /// assembled state, each compared with a tightly converged static reference (DIR/tradeoff.csv), and
+    /// the residual against wall time of one pressure step (DIR/step-trace.csv).
+    Tradeoff {
+        /// A TOML config (default: the built-in quick scenario).
+        config: Option<PathBuf>,
+        #[arg(long, short)]
+        out: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// A variant SOLVER:TOLERANCE[:RATE] (repeatable; default: three strain-rate caps and two
+        /// tolerances of the dynamic ramp, three tolerances of the static solver).
+        #[arg(long = "variant", value_name = "SOLVER:TOL[:RATE]")]
+        variants: Vec<String>,
+        /// Tolerance of the static reference.
+        #[arg(long, default_value_t = 1e-8)]
+        reference_tolerance: f64,
+        /// Last pressure of the ramp (default: protocol.final_pressure).
+        #[arg(long)]
+        until: Option<f64>,
+        /// Trace the step from the reference state nearest this P* (0: no trace).
+        #[arg(long, default_value_t = 1.0)]
+        trace_from: f64,
+        /// Simulated time (T0) the dynamic ramp and FIRE spend at most on the traced step.
+        #[arg(long, default_value_t = 300.0)]
+        trace_budget: f64,
+        #[arg(long)]
+        resume: bool,
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Analyse a finished run or ensemble: structure, scattering, fits and figures into RUN_DIR/analysis/.
     Analyze {
         /// A run directory, or an ensemble directory (sample-K/ subdirectories).
@@ -370,6 +401,58 @@ fn main() -> Result<()> {
                 rows.len(),
                 wd / ws
             );
+        }
+        Command::Tradeoff {
+            config,
+            out,
+            set,
+            variants,
+            reference_tolerance,
+            until,
+            trace_from,
+            trace_budget,
+            resume,
+            quiet,
+        } => {
+            use cohpack::tradeoff::{default_variants, tradeoff, TradeoffOptions, Variant};
+            let config = load_config(&config, &set)?;
+            let variants = if variants.is_empty() {
+                default_variants(&config)
+            } else {
+                variants
+                    .iter()
+                    .map(|v| Variant::parse(v, config.dynamics.max_strain_rate))
+                    .collect::<Result<Vec<_>, String>>()
+                    .map_err(anyhow::Error::msg)?
+            };
+            let options = TradeoffOptions {
+                variants,
+                reference_tolerance,
+                until,
+                trace_from: (trace_from > 0.0).then_some(trace_from),
+                trace_budget,
+            };
+            let rows = tradeoff(
+                &config,
+                &out,
+                &options,
+                &RunOptions {
+                    resume,
+                    progress: !quiet,
+                },
+            )
+            .with_context(|| format!("run-time against error into {}", out.display()))?;
+            for r in &rows {
+                println!(
+                    "{:<32} wall {:>9.1} s  max |dPhi| {:.4}  rms {:.4}  ({}/{} in equilibrium)",
+                    r.variant.name(),
+                    r.wall_s,
+                    r.max_abs_dphi,
+                    r.rms_dphi,
+                    r.equilibria,
+                    r.states
+                );
+            }
         }
         Command::Refine { run, tol } => {
             for r in cohpack::run::refine_states(&run, tol)? {

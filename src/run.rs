@@ -391,32 +391,7 @@ fn run_sample_prefixed(
         tolerance: config.equilibrium.stability_tolerance,
         modes: config.equilibrium.stability_modes,
     };
-    let mut equilibrator: Box<dyn Equilibrator> = match config.equilibrium.solver {
-        Solver::Dynamic => Box::new(DynamicEquilibrator {
-            law,
-            params: config.dynamics,
-            tolerance: config.equilibrium.tolerance,
-            check_interval: config.equilibrium.check_interval,
-            max_time: config.equilibrium.max_time,
-        }),
-        Solver::Fire => Box::new(FireEquilibrator {
-            law,
-            params: config.fire,
-            dynamics: config.dynamics,
-            tolerance: config.equilibrium.tolerance,
-            check_interval: config.equilibrium.check_interval,
-        }),
-        Solver::Static => Box::new(StaticEquilibrator {
-            law,
-            params: config.statics,
-            dynamics: config.dynamics,
-            fire: config.fire,
-            stability: stability_check,
-            tolerance: config.equilibrium.tolerance,
-            check_interval: config.equilibrium.check_interval,
-            max_time: config.equilibrium.max_time,
-        }),
-    };
+    let mut equilibrator = equilibrator(config, config.equilibrium.solver);
     for (index, planned) in states.iter().enumerate().skip(done) {
         log.stage(
             format!("{} {}/{}", planned.stage.name(), index + 1, states.len()),
@@ -754,6 +729,22 @@ pub fn run_unloading(
         });
     }
     resume_plan(&config, out, options)
+}
+
+/// The equilibrator `solver` configured by `config` (`equilibrium`, `[dynamics]`, `[fire]`,
+/// `[statics]`).
+pub fn equilibrator(config: &Config, solver: Solver) -> Box<dyn Equilibrator> {
+    match solver {
+        Solver::Dynamic => Box::new(DynamicEquilibrator::from_config(config)),
+        Solver::Fire => Box::new(FireEquilibrator {
+            law: config.law.params(),
+            params: config.fire,
+            dynamics: config.dynamics,
+            tolerance: config.equilibrium.tolerance,
+            check_interval: config.equilibrium.check_interval,
+        }),
+        Solver::Static => Box::new(StaticEquilibrator::from_config(config)),
+    }
 }
 
 /// Start a run of the states `plan` from `packing` into `out` (no gas, no aggregation), with `config`.

@@ -145,27 +145,15 @@ pub fn default_states(record: &RunRecord) -> Vec<usize> {
 
 fn static_equilibrator(config: &Config, max_time: f64) -> StaticEquilibrator {
     StaticEquilibrator {
-        law: config.law.params(),
-        params: config.statics,
-        dynamics: config.dynamics,
-        fire: config.fire,
-        stability: StabilityCheck {
-            tolerance: config.equilibrium.stability_tolerance,
-            modes: config.equilibrium.stability_modes,
-        },
-        tolerance: config.equilibrium.tolerance,
-        check_interval: config.equilibrium.check_interval,
         max_time,
+        ..StaticEquilibrator::from_config(config)
     }
 }
 
 fn dynamic_equilibrator(config: &Config, max_time: f64) -> DynamicEquilibrator {
     DynamicEquilibrator {
-        law: config.law.params(),
-        params: config.dynamics,
-        tolerance: config.equilibrium.tolerance,
-        check_interval: config.equilibrium.check_interval,
         max_time,
+        ..DynamicEquilibrator::from_config(config)
     }
 }
 
@@ -238,9 +226,12 @@ pub fn tension_run(
         // 1. Unload.
         if unload_to < p_c {
             let mut eq: Box<dyn Equilibrator> = match options.unload_solver {
-                Solver::Static => {
-                    Box::new(static_equilibrator(config, config.equilibrium.max_time))
-                }
+                // The unloaded state is what is tested (and the static stepwise test checks the
+                // stability of each of its own states): no stability check along the way.
+                Solver::Static => Box::new(StaticEquilibrator {
+                    stability: None,
+                    ..static_equilibrator(config, config.equilibrium.max_time)
+                }),
                 _ => Box::new(dynamic_equilibrator(config, config.equilibrium.max_time)),
             };
             let reports = unload(

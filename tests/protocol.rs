@@ -198,3 +198,56 @@ fn crossval_runs_both_solvers_from_one_assembled_state() {
         assert!(row[col("factorisations")].parse::<u64>().unwrap() > 0);
     }
 }
+
+/// Run time against error: the reference and two variants from one assembled state, each compared
+/// state by state; the one-step traces of the three equilibrators reach the reference tolerance.
+#[test]
+fn tradeoff_compares_variants_with_a_tight_static_reference() {
+    use cohpack::io::config::Solver;
+    use cohpack::tradeoff::{tradeoff, TradeoffOptions, Variant, TRADEOFF_COLUMNS};
+    let dir = tempfile::tempdir().unwrap();
+    let config = small_config(&["protocol.final_pressure=0.0178"]);
+    let variant = |solver, tolerance| Variant {
+        solver,
+        tolerance,
+        max_strain_rate: 0.05,
+    };
+    let options = TradeoffOptions {
+        variants: vec![
+            variant(Solver::Dynamic, 1e-4),
+            variant(Solver::Static, 1e-4),
+        ],
+        reference_tolerance: 1e-7,
+        until: None,
+        trace_from: Some(0.0133),
+        trace_budget: 100.0,
+    };
+    let rows = tradeoff(&config, dir.path(), &options, &QUIET).unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        assert_eq!((r.states, r.equilibria), (2, 2), "{r:?}");
+        assert!(r.wall_s > 0.0 && r.max_abs_dphi < 0.03, "{r:?}");
+        assert!(r.rms_dphi <= r.max_abs_dphi, "{r:?}");
+    }
+    let (header, table) = read_csv(&dir.path().join("tradeoff.csv")).unwrap();
+    assert_eq!(header, TRADEOFF_COLUMNS.to_vec());
+    assert_eq!(table[1][0], "static-tol1e-4");
+    let (header, trace) = read_csv(&dir.path().join("step-trace.csv")).unwrap();
+    assert_eq!(header[0], "method");
+    let last_residual = |method: &str| -> f64 {
+        let last = trace
+            .iter()
+            .rfind(|r| r[0] == method)
+            .unwrap_or_else(|| panic!("no trace of {method}"));
+        last[4].parse().unwrap()
+    };
+    // Within the budget: FIRE is traced wherever it ends (it stalls near 4e-4 F1 on this step), the
+    // dynamic ramp passes the MODEL.md criterion (its tail is slow: about 6e-7 F1 after 100 T0) and
+    // Newton reaches the tight tolerance.
+    assert!(last_residual("FIRE").is_finite());
+    assert!(last_residual("dynamic ramp") < 1e-4);
+    assert!(last_residual("static (Newton + relaxation)") < 1e-7);
+    for f in ["tradeoff.png", "step-trace.svg", "reference/states.csv"] {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+}

@@ -346,10 +346,10 @@ mod equilibrator {
             params: StaticParams::default(),
             dynamics: DynamicsParams::default(),
             fire: Default::default(),
-            stability: StabilityCheck {
+            stability: Some(StabilityCheck {
                 tolerance: 1e-9,
                 modes: 6,
-            },
+            }),
             tolerance,
             check_interval: 200,
             max_time: 500.0,

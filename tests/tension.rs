@@ -28,10 +28,10 @@ fn static_equilibrator(law: LawParams, budget: f64) -> StaticEquilibrator {
         params: c.statics,
         dynamics: c.dynamics,
         fire: c.fire,
-        stability: StabilityCheck {
+        stability: Some(StabilityCheck {
             tolerance: c.equilibrium.stability_tolerance,
             modes: c.equilibrium.stability_modes,
-        },
+        }),
         tolerance: c.equilibrium.tolerance,
         check_interval: c.equilibrium.check_interval,
         max_time: budget,

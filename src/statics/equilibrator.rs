@@ -13,7 +13,8 @@
 //! each failed try lowers the hand-off level and lengthens the next relaxation. A Newton run that moves a
 //! disk beyond its pair list's margin is re-referenced and continued.
 //!
-//! Every state that Newton returns is checked with [`super::stability::sparse_stability`]; an unstable
+//! Every state that Newton returns is checked with [`super::stability::sparse_stability`] (unless
+//! `equilibrium.stability_check` is off, e.g. for an unloading ramp whose states are not tested); an unstable
 //! one (a saddle of the enthalpy: Newton does not tell saddles from minima) is pushed along its lowest
 //! mode and relaxed again, a bounded number of times. The report carries the stability and the solver's
 //! counts (Newton iterations, factorisations, relaxations).
@@ -23,6 +24,7 @@ use super::fire::{FireEquilibrator, FireParams};
 use super::newton::{relative_residual, solve_increment, NewtonParams, Outcome};
 use super::stability::{sparse_stability, StabilityReport, Verdict};
 use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
+use crate::io::config::Config;
 use crate::model::law::stiffest_frequency;
 use crate::model::{LawParams, Load, Packing};
 use crate::protocol::{
@@ -110,7 +112,8 @@ pub struct StaticEquilibrator {
     pub params: StaticParams,
     pub dynamics: DynamicsParams,
     pub fire: FireParams,
-    pub stability: StabilityCheck,
+    /// The stability check of every converged state (`None`: no check, no push off saddles).
+    pub stability: Option<StabilityCheck>,
     /// Relative tolerance of the criterion (1e-4 in MODEL.md; 1e-10 for precise equilibrium).
     pub tolerance: f64,
     /// Steps between two checks of the criterion during a relaxation.
@@ -120,6 +123,24 @@ pub struct StaticEquilibrator {
 }
 
 impl StaticEquilibrator {
+    /// The static equilibrator of a run's config (`equilibrium` and `[statics]` keys).
+    pub fn from_config(config: &Config) -> Self {
+        let e = &config.equilibrium;
+        StaticEquilibrator {
+            law: config.law.params(),
+            params: config.statics,
+            dynamics: config.dynamics,
+            fire: config.fire,
+            stability: e.stability_check.then_some(StabilityCheck {
+                tolerance: e.stability_tolerance,
+                modes: e.stability_modes,
+            }),
+            tolerance: e.tolerance,
+            check_interval: e.check_interval,
+            max_time: e.max_time,
+        }
+    }
+
     fn newton(&self) -> NewtonParams {
         NewtonParams {
             max_iterations: self.params.newton_iterations,
@@ -217,7 +238,11 @@ impl Equilibrator for StaticEquilibrator {
                 }
             };
             if outcome == Outcome::Converged {
-                let stability = self.stability.run(&self.law, &candidate, load);
+                let Some(check) = &self.stability else {
+                    *packing = candidate;
+                    break;
+                };
+                let stability = check.run(&self.law, &candidate, load);
                 let unstable = stability.verdict == Verdict::Unstable;
                 if !unstable || unstable_left == 0 || packing.time - start >= self.max_time {
                     *packing = candidate;
