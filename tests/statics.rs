@@ -190,6 +190,11 @@ mod stability {
     }
 
     fn crystal(extra_rattler: bool) -> Packing {
+        crystal_with_rattlers(usize::from(extra_rattler))
+    }
+
+    /// The compressed 6 x 6 crystal, and `rattlers` small free disks in a strip of their own.
+    fn crystal_with_rattlers(rattlers: usize) -> Packing {
         let (nx, ny) = (6usize, 6usize);
         let d = 1.0 - 2e-5;
         let mut position: Vec<[f64; 2]> = (0..nx * ny)
@@ -205,14 +210,19 @@ mod stability {
         let mut cell = Cell {
             lengths: [nx as f64 * d, ny as f64 * d * 3f64.sqrt() / 2.0],
         };
-        if extra_rattler {
-            // A small disk in a pocket of its own: widen the cell by a column-free strip.
+        if rattlers > 0 {
+            // Small disks in pockets of their own: widen the cell by a column-free strip.
             cell.lengths[0] += 3.0;
             for s in &mut position {
                 s[0] *= nx as f64 * d / cell.lengths[0];
             }
-            position.push([(nx as f64 * d + 1.5) / cell.lengths[0], 0.5]);
-            radii.push(0.3);
+            for k in 0..rattlers {
+                position.push([
+                    (nx as f64 * d + 1.5) / cell.lengths[0],
+                    (k as f64 + 0.5) / rattlers as f64,
+                ]);
+                radii.push(0.3);
+            }
         }
         Packing::at_rest(cell, Grains::from_radii(radii), position)
     }
@@ -233,6 +243,23 @@ mod stability {
             assert_eq!(r.verdict, Verdict::Marginal, "{r:?}");
             assert_eq!(r.floppy_modes, 3, "{r:?}");
         }
+    }
+
+    /// More exactly-free disks than modes asked for: a zero eigenspace of dimension 15 against 6
+    /// modes. Krylov iterations spun forever on such a subspace (a tension test hung); the free degrees
+    /// of freedom are now counted apart, and both routes report the same marginal state.
+    #[test]
+    fn many_free_disks_are_counted_as_floppy_modes_without_hanging() {
+        let law = LawParams::paper(0.005);
+        let p = crystal_with_rattlers(5);
+        assert!(3 * p.len() >= 64, "the sparse route must be the one tested");
+        let [dense, sparse] = both(&law, &p);
+        for r in [&dense, &sparse] {
+            assert_eq!(r.verdict, Verdict::Marginal, "{r:?}");
+            assert!(r.floppy_modes >= 15, "{r:?}");
+            assert_eq!(r.negative_modes, 0, "{r:?}");
+        }
+        assert_eq!(sparse.floppy_modes, dense.floppy_modes);
     }
 
     #[test]
