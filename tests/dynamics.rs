@@ -8,6 +8,8 @@ use cohpack::model::{Cell, Grains, Load, Packing};
 use cohpack::protocol::aggregation::aggregate_chunk;
 use cohpack::protocol::{gas, Equilibrator, Silent};
 
+mod common;
+
 fn gas_packing(n: usize, law: &LawParams, seed: u64, v0_over_vstar: f64) -> Packing {
     let mut rng = rand_pcg::Pcg64::new(seed as u128, 0);
     let v0 = v0_over_vstar * gas::escape_velocity(law);
@@ -218,4 +220,44 @@ fn a_time_step_past_the_stability_limit_is_detected() {
         text.contains("blew up") && text.contains("time_step_factor"),
         "{text}"
     );
+}
+
+/// The parallel force loop (lists of at least `PARALLEL_PAIRS` pairs) gives the bits of the sequential
+/// one: a sheared, vibrating crystal of 10^4 disks with rolling resistance and adhesion, 40 steps with
+/// one thread (the sequential loop) and with two (the two-pass loop).
+#[test]
+fn the_parallel_force_loop_gives_the_sequential_bits() {
+    use cohpack::model::forces::PARALLEL_PAIRS;
+    let law = LawParams::paper(0.005);
+    let mut base = common::triangular_crystal(100, 100, 1.0 - 1e-4);
+    let mut rng = rand_pcg::Pcg64::new(7, 0);
+    use rand::RngExt;
+    for (v, w) in base
+        .velocity
+        .iter_mut()
+        .zip(base.angular_velocity.iter_mut())
+    {
+        *v = [rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05)];
+        *w = rng.random_range(-0.1..0.1);
+    }
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut p = base.clone();
+            let mut it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
+            assert!(it.list.pairs.len() >= PARALLEL_PAIRS);
+            it.run(&mut p, &Load::Isotropic { pressure: 0.5 }, 0.2, 40)
+                .unwrap();
+            it.store_history(&mut p);
+            (p, it.forces.virial, it.forces.contacts)
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.2 > 0);
+    assert_eq!(a.1.map(f64::to_bits), b.1.map(f64::to_bits));
+    assert_eq!(a.2, b.2);
+    assert!(a.0 == b.0, "the states differ");
 }

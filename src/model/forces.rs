@@ -4,7 +4,13 @@
 //! increment (`dh/dt`, `du_T`, `d(theta_j - theta_i)`, MODEL.md section 4, with the affine velocity
 //! `D l` of the deforming cell included), updates the contact history and sums the forces on the disks,
 //! the torques and the contact part of the stress, `sum F (x) l` (MODEL.md section 5).
-//! Sums run in pair order, so the result depends on the configuration only.
+//!
+//! Sums run in pair order, so the result depends on the configuration only. With more than one thread
+//! and a large list ([`PARALLEL_PAIRS`]) the loop runs in two passes: the pairs in parallel chunks (each
+//! pair's force and history, [`pair_interaction`]), then each disk gathers its pairs' forces in
+//! increasing pair order ([`super::neighbors::NeighborList::incidence`]) and the virial is summed in
+//! pair order: the same operations in the same order as the sequential loop, hence the same bits
+//! whatever the number of threads.
 //!
 //! `ROLLING` and `ADHESION` are compile-time switches: a scene without rolling resistance or adhesion
 //! runs a loop with that physics compiled out.
@@ -12,6 +18,13 @@
 use super::law::{contact_force, ContactHistory, LawParams, PairIncrement};
 use super::neighbors::NeighborList;
 use super::packing::Packing;
+use rayon::prelude::*;
+
+/// Lists with at least this many pairs are evaluated in parallel (when the pool has threads).
+pub const PARALLEL_PAIRS: usize = 16_384;
+
+/// Pairs per parallel work item.
+const CHUNK: usize = 2048;
 
 /// Forces, torques and contact virial of one evaluation.
 #[derive(Clone, Debug, Default)]
@@ -22,6 +35,9 @@ pub struct ForceState {
     pub virial: [f64; 4],
     /// Closed contacts after this evaluation.
     pub contacts: usize,
+    /// Per pair `[F_x, F_y, l_x, l_y, T_i, T_j]` (force on `j`, branch vector, torque taken from `i`
+    /// and given to `j`): the parallel loop's first pass.
+    pair_force: Vec<[f64; 6]>,
 }
 
 impl ForceState {
@@ -31,6 +47,7 @@ impl ForceState {
             torque: vec![0.0; n],
             virial: [0.0; 4],
             contacts: 0,
+            pair_force: Vec::new(),
         }
     }
 }
@@ -52,6 +69,107 @@ pub fn compute_forces(
     }
 }
 
+/// What the loop reads of the packing and the law, for one evaluation.
+struct Scene<'a> {
+    law: &'a LawParams,
+    lengths: [f64; 2],
+    strain_rate: [f64; 2],
+    range: f64,
+    inv_range: f64,
+    dt: f64,
+    position: &'a [[f64; 2]],
+    velocity: &'a [[f64; 2]],
+    angular_velocity: &'a [f64],
+    radius: &'a [f64],
+}
+
+/// The interaction of one pair (`pair`, its image `shift`, dashpot `dashpot`) with its history
+/// (`in_contact`, `tangential`, `rolling`) advanced: `Some([F_x, F_y, l_x, l_y, T_i, T_j])` (force on
+/// `j`, branch vector, torque taken from `i`, torque given to `j`) and whether it is a closed contact,
+/// or `None` when the pair does not interact.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pair_interaction<const ROLLING: bool, const ADHESION: bool>(
+    scene: &Scene,
+    pair: [u32; 2],
+    shift: [f64; 2],
+    dashpot: f64,
+    in_contact: &mut bool,
+    tangential: &mut f64,
+    rolling: &mut f64,
+) -> Option<([f64; 6], bool)> {
+    let [i, j] = pair;
+    let (i, j) = (i as usize, j as usize);
+    let (si, sj) = (scene.position[i], scene.position[j]);
+    let [l0, l1] = scene.lengths;
+    let lx = l0 * (sj[0] - si[0] + shift[0]);
+    let ly = l1 * (sj[1] - si[1] + shift[1]);
+    let d2 = lx * lx + ly * ly;
+    let (ri, rj) = (scene.radius[i], scene.radius[j]);
+    let touch = ri + rj;
+    let reach = touch + scene.range;
+    let open = |in_contact: &mut bool, tangential: &mut f64, rolling: &mut f64| {
+        if *in_contact {
+            *in_contact = false;
+            *tangential = 0.0;
+            if ROLLING {
+                *rolling = 0.0;
+            }
+        }
+    };
+    if d2 >= reach * reach {
+        open(in_contact, tangential, rolling);
+        return None;
+    }
+    let d = d2.sqrt();
+    let inv_d = 1.0 / d;
+    let (nx, ny) = (lx * inv_d, ly * inv_d);
+    let gap = d - touch;
+    if ADHESION && gap > 0.0 {
+        // Distant attractive pair: adhesion only, no history.
+        open(in_contact, tangential, rolling);
+        let fn_ = -scene.law.adhesion_force * (1.0 - gap * scene.inv_range);
+        return Some(([fn_ * nx, fn_ * ny, lx, ly, 0.0, 0.0], false));
+    }
+    let (tx, ty) = (-ny, nx);
+    let (vi, vj) = (scene.velocity[i], scene.velocity[j]);
+    let w = scene.angular_velocity;
+    let [e0, e1] = scene.strain_rate;
+    let vrx = vj[0] - vi[0] + e0 * lx;
+    let vry = vj[1] - vi[1] + e1 * ly;
+    let gap_rate = vrx * nx + vry * ny;
+    let mut increment = PairIncrement {
+        gap_rate,
+        tangential_displacement: (vrx * tx + vry * ty - (ri * w[i] + rj * w[j])) * scene.dt,
+        relative_rotation: if ROLLING {
+            (w[j] - w[i]) * scene.dt
+        } else {
+            0.0
+        },
+    };
+    let mut history = ContactHistory {
+        tangential_force: *tangential,
+        rolling_moment: if ROLLING { *rolling } else { 0.0 },
+    };
+    if !*in_contact {
+        // A contact is born with unstretched springs.
+        *in_contact = true;
+        history = ContactHistory::default();
+        increment.tangential_displacement = 0.0;
+        increment.relative_rotation = 0.0;
+    }
+    let pf = contact_force::<ROLLING, ADHESION>(scene.law, gap, &increment, dashpot, &mut history);
+    *tangential = history.tangential_force;
+    if ROLLING {
+        *rolling = history.rolling_moment;
+    }
+    let fx = pf.normal_force * nx + pf.tangential_force * tx;
+    let fy = pf.normal_force * ny + pf.tangential_force * ty;
+    let torque_i = ri * pf.tangential_force + pf.rolling_moment;
+    let torque_j = pf.rolling_moment - rj * pf.tangential_force;
+    Some(([fx, fy, lx, ly, torque_i, torque_j], true))
+}
+
 /// [`compute_forces`] with the scene's physics chosen at compile time.
 pub fn compute_forces_with<const ROLLING: bool, const ADHESION: bool>(
     law: &LawParams,
@@ -65,24 +183,35 @@ pub fn compute_forces_with<const ROLLING: bool, const ADHESION: bool>(
     out.force.resize(n, [0.0; 2]);
     out.torque.clear();
     out.torque.resize(n, 0.0);
-    let [l0, l1] = packing.cell.lengths;
-    let [e0, e1] = packing.strain_rate;
-    let range = if ADHESION { law.adhesion_range } else { 0.0 };
-    let f0 = law.adhesion_force;
-    let inv_range = if ADHESION {
-        1.0 / law.adhesion_range
-    } else {
-        0.0
+    let scene = Scene {
+        law,
+        lengths: packing.cell.lengths,
+        strain_rate: packing.strain_rate,
+        range: if ADHESION { law.adhesion_range } else { 0.0 },
+        inv_range: if ADHESION {
+            1.0 / law.adhesion_range
+        } else {
+            0.0
+        },
+        dt,
+        position: &packing.position,
+        velocity: &packing.velocity,
+        angular_velocity: &packing.angular_velocity,
+        radius: &packing.grains.radius,
     };
-    let s = &packing.position;
-    let v = &packing.velocity;
-    let w = &packing.angular_velocity;
-    let radius = &packing.grains.radius;
-    let force = &mut out.force;
-    let torque = &mut out.torque;
-    let mut virial = [0.0f64; 4];
-    let mut contacts = 0usize;
+    if list.pairs.len() >= PARALLEL_PAIRS && rayon::current_num_threads() > 1 {
+        parallel_loop::<ROLLING, ADHESION>(&scene, list, out);
+    } else {
+        sequential_loop::<ROLLING, ADHESION>(&scene, list, out);
+    }
+}
 
+/// One pass: each pair's force added to its disks as it comes.
+fn sequential_loop<const ROLLING: bool, const ADHESION: bool>(
+    scene: &Scene,
+    list: &mut NeighborList,
+    out: &mut ForceState,
+) {
     let NeighborList {
         pairs,
         shift,
@@ -92,82 +221,134 @@ pub fn compute_forces_with<const ROLLING: bool, const ADHESION: bool>(
         rolling_moment,
         ..
     } = list;
-
+    let mut unused = 0.0;
+    let mut virial = [0.0f64; 4];
+    let mut contacts = 0usize;
     for k in 0..pairs.len() {
+        let rolling = if ROLLING {
+            &mut rolling_moment[k]
+        } else {
+            &mut unused
+        };
+        let Some(([fx, fy, lx, ly, ti, tj], contact)) = pair_interaction::<ROLLING, ADHESION>(
+            scene,
+            pairs[k],
+            shift[k],
+            dashpot[k],
+            &mut in_contact[k],
+            &mut tangential_force[k],
+            rolling,
+        ) else {
+            continue;
+        };
         let [i, j] = pairs[k];
         let (i, j) = (i as usize, j as usize);
-        let (si, sj, sh) = (s[i], s[j], shift[k]);
-        let lx = l0 * (sj[0] - si[0] + sh[0]);
-        let ly = l1 * (sj[1] - si[1] + sh[1]);
-        let d2 = lx * lx + ly * ly;
-        let (ri, rj) = (radius[i], radius[j]);
-        let touch = ri + rj;
-        let reach = touch + range;
-        if d2 >= reach * reach {
-            if in_contact[k] {
-                in_contact[k] = false;
-                tangential_force[k] = 0.0;
-                if ROLLING {
-                    rolling_moment[k] = 0.0;
+        contacts += usize::from(contact);
+        if contact {
+            out.torque[i] -= ti;
+            out.torque[j] += tj;
+        }
+        out.force[j][0] += fx;
+        out.force[j][1] += fy;
+        out.force[i][0] -= fx;
+        out.force[i][1] -= fy;
+        virial[0] += fx * lx;
+        virial[1] += fx * ly;
+        virial[2] += fy * lx;
+        virial[3] += fy * ly;
+    }
+    out.virial = virial;
+    out.contacts = contacts;
+}
+
+/// Two passes (module docs): the pairs in parallel chunks, then the disks gather in pair order.
+fn parallel_loop<const ROLLING: bool, const ADHESION: bool>(
+    scene: &Scene,
+    list: &mut NeighborList,
+    out: &mut ForceState,
+) {
+    let NeighborList {
+        pairs,
+        shift,
+        dashpot,
+        in_contact,
+        tangential_force,
+        rolling_moment,
+        incidence_start,
+        incidence,
+        ..
+    } = list;
+    let (pairs, shift, dashpot) = (&*pairs, &*shift, &*dashpot);
+    let pair_force = &mut out.pair_force;
+    pair_force.clear();
+    pair_force.resize(pairs.len(), [0.0; 6]);
+    // Pass 1: every pair, the non-interacting ones left at zero.
+    let chunk = |c: usize, f: &mut [[f64; 6]], inc: &mut [bool], tf: &mut [f64], rm: &mut [f64]| {
+        let mut unused = 0.0;
+        let mut contacts = 0usize;
+        for (m, slot) in f.iter_mut().enumerate() {
+            let k = c * CHUNK + m;
+            let rolling = if ROLLING { &mut rm[m] } else { &mut unused };
+            if let Some((value, contact)) = pair_interaction::<ROLLING, ADHESION>(
+                scene,
+                pairs[k],
+                shift[k],
+                dashpot[k],
+                &mut inc[m],
+                &mut tf[m],
+                rolling,
+            ) {
+                *slot = value;
+                contacts += usize::from(contact);
+            }
+        }
+        contacts
+    };
+    let f = pair_force.par_chunks_mut(CHUNK);
+    let inc = in_contact.par_chunks_mut(CHUNK);
+    let tf = tangential_force.par_chunks_mut(CHUNK);
+    let contacts: usize = if ROLLING {
+        f.zip(inc)
+            .zip(tf)
+            .zip(rolling_moment.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (((f, inc), tf), rm))| chunk(c, f, inc, tf, rm))
+            .sum()
+    } else {
+        f.zip(inc)
+            .zip(tf)
+            .enumerate()
+            .map(|(c, ((f, inc), tf))| chunk(c, f, inc, tf, &mut []))
+            .sum()
+    };
+    // Pass 2: each disk sums its pairs in increasing pair order, as the sequential loop does (a
+    // non-interacting pair adds +0.0, which changes no sum that starts at +0.0).
+    let pair_force = &*pair_force;
+    let (start, incidence) = (&*incidence_start, &*incidence);
+    out.force
+        .par_chunks_mut(CHUNK)
+        .zip(out.torque.par_chunks_mut(CHUNK))
+        .enumerate()
+        .for_each(|(c, (force, torque))| {
+            for (m, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+                let p = c * CHUNK + m;
+                for &e in &incidence[start[p] as usize..start[p + 1] as usize] {
+                    let v = &pair_force[(e >> 1) as usize];
+                    if e & 1 == 1 {
+                        f[0] += v[0];
+                        f[1] += v[1];
+                        *t += v[5];
+                    } else {
+                        f[0] -= v[0];
+                        f[1] -= v[1];
+                        *t -= v[4];
+                    }
                 }
             }
-            continue;
-        }
-        let d = d2.sqrt();
-        let inv_d = 1.0 / d;
-        let (nx, ny) = (lx * inv_d, ly * inv_d);
-        let gap = d - touch;
-        let (fx, fy);
-        if ADHESION && gap > 0.0 {
-            // Distant attractive pair: adhesion only, no history.
-            if in_contact[k] {
-                in_contact[k] = false;
-                tangential_force[k] = 0.0;
-                if ROLLING {
-                    rolling_moment[k] = 0.0;
-                }
-            }
-            let fn_ = -f0 * (1.0 - gap * inv_range);
-            fx = fn_ * nx;
-            fy = fn_ * ny;
-        } else {
-            let (tx, ty) = (-ny, nx);
-            let (vi, vj) = (v[i], v[j]);
-            let vrx = vj[0] - vi[0] + e0 * lx;
-            let vry = vj[1] - vi[1] + e1 * ly;
-            let gap_rate = vrx * nx + vry * ny;
-            let mut increment = PairIncrement {
-                gap_rate,
-                tangential_displacement: (vrx * tx + vry * ty - (ri * w[i] + rj * w[j])) * dt,
-                relative_rotation: if ROLLING { (w[j] - w[i]) * dt } else { 0.0 },
-            };
-            let mut history = ContactHistory {
-                tangential_force: tangential_force[k],
-                rolling_moment: if ROLLING { rolling_moment[k] } else { 0.0 },
-            };
-            if !in_contact[k] {
-                // A contact is born with unstretched springs.
-                in_contact[k] = true;
-                history = ContactHistory::default();
-                increment.tangential_displacement = 0.0;
-                increment.relative_rotation = 0.0;
-            }
-            let pf =
-                contact_force::<ROLLING, ADHESION>(law, gap, &increment, dashpot[k], &mut history);
-            tangential_force[k] = history.tangential_force;
-            if ROLLING {
-                rolling_moment[k] = history.rolling_moment;
-            }
-            contacts += 1;
-            fx = pf.normal_force * nx + pf.tangential_force * tx;
-            fy = pf.normal_force * ny + pf.tangential_force * ty;
-            torque[i] -= ri * pf.tangential_force + pf.rolling_moment;
-            torque[j] += pf.rolling_moment - rj * pf.tangential_force;
-        }
-        force[j][0] += fx;
-        force[j][1] += fy;
-        force[i][0] -= fx;
-        force[i][1] -= fy;
+        });
+    // The virial in pair order.
+    let mut virial = [0.0f64; 4];
+    for &[fx, fy, lx, ly, _, _] in pair_force {
         virial[0] += fx * lx;
         virial[1] += fx * ly;
         virial[2] += fy * lx;

@@ -37,6 +37,11 @@ pub struct NeighborList {
     pub rolling_moment: Vec<f64>,
     /// Skin added to the interaction range (units of `a`).
     pub skin: f64,
+    /// The pairs of each disk, for the parallel force loop's gather: disk `p`'s entries are
+    /// `incidence[incidence_start[p]..incidence_start[p + 1]]`, each `2 k + side` (`side` 0 when `p` is
+    /// the pair's `i`, 1 when it is its `j`), in increasing `k`: the order of the sequential sum.
+    pub incidence_start: Vec<u32>,
+    pub incidence: Vec<u32>,
     reference_position: Vec<[f64; 2]>,
     reference_lengths: [f64; 2],
     largest_cutoff: f64,
@@ -106,6 +111,30 @@ impl NeighborList {
     /// Number of closed contacts.
     pub fn contact_count(&self) -> usize {
         self.in_contact.iter().filter(|c| **c).count()
+    }
+
+    /// The per-disk pair lists (see [`NeighborList::incidence`]), by counting sort.
+    fn build_incidence(&mut self, n: usize) {
+        let start = &mut self.incidence_start;
+        start.clear();
+        start.resize(n + 1, 0);
+        for &[i, j] in &self.pairs {
+            start[i as usize + 1] += 1;
+            start[j as usize + 1] += 1;
+        }
+        for p in 0..n {
+            start[p + 1] += start[p];
+        }
+        let mut next: Vec<u32> = start[..n].to_vec();
+        self.incidence.clear();
+        self.incidence.resize(2 * self.pairs.len(), 0);
+        for (k, &[i, j]) in self.pairs.iter().enumerate() {
+            for (side, p) in [(0, i), (1, j)] {
+                let slot = &mut next[p as usize];
+                self.incidence[*slot as usize] = 2 * k as u32 + side;
+                *slot += 1;
+            }
+        }
     }
 
     /// Must the list be rebuilt before the next force evaluation (the safe rule of the module docs)?
@@ -186,6 +215,7 @@ impl NeighborList {
         self.reference_position.extend_from_slice(&packing.position);
         self.reference_lengths = cell.lengths;
         self.largest_cutoff = 2.0 * radius_max + range;
+        self.build_incidence(packing.len());
         self.rebuilds += 1;
         Ok(())
     }
