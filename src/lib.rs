@@ -12,3 +12,4 @@ pub mod protocol;
 pub mod run;
 pub mod statics;
 pub mod strength;
+pub mod stress;

@@ -208,6 +208,18 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// The stress suite: the program on extreme parameters and scenes (stiffness, rolling resistance,
+    /// P* from 1e-4 to 1e3, N from 2 to 1e5, touching disks, floppy chains, time steps past the stability
+    /// limit, singular and indefinite static problems), each case ending in a named outcome; writes
+    /// DIR/stress.csv and DIR/stress.md (run directories under DIR/cases/). Exits non-zero when a case
+    /// does not end as expected.
+    Stress {
+        /// Only the small cases (seconds).
+        #[arg(long)]
+        quick: bool,
+        #[arg(long, short)]
+        out: PathBuf,
+    },
     /// Print a config (the built-in quick scenario, or CONFIG with --set applied) with every key.
     Config {
         config: Option<PathBuf>,
@@ -597,6 +609,45 @@ fn main() -> Result<()> {
                         r.rumpf
                     );
                 }
+            }
+        }
+        Command::Stress { quick, out } => {
+            let results = cohpack::stress::run_suite(quick, &out, |r| {
+                println!(
+                    "{:<10} {:<32} {:<20} {}{} ({:.2} s)",
+                    r.group,
+                    r.name,
+                    r.outcome.name(),
+                    if r.as_expected {
+                        ""
+                    } else {
+                        "UNEXPECTED, expected "
+                    },
+                    if r.as_expected {
+                        ""
+                    } else {
+                        r.expected.as_str()
+                    },
+                    r.wall_s
+                );
+            })
+            .with_context(|| format!("stress suite into {}", out.display()))?;
+            let unexpected: Vec<&str> = results
+                .iter()
+                .filter(|r| !r.as_expected)
+                .map(|r| r.name.as_str())
+                .collect();
+            println!(
+                "{}: {} cases",
+                out.join("stress.md").display(),
+                results.len()
+            );
+            if !unexpected.is_empty() {
+                anyhow::bail!(
+                    "{} stress case(s) did not end as expected: {}",
+                    unexpected.len(),
+                    unexpected.join(", ")
+                );
             }
         }
         Command::Config { config, set } => {

@@ -65,6 +65,10 @@ pub enum RunError {
     Snapshot(#[from] SnapshotError),
     #[error(transparent)]
     Solver(#[from] SolverError),
+    /// A solver failure in a run: the run stops, the stage in progress is not written, and the last
+    /// good state is what the checkpoint holds.
+    #[error("{error}; the run stopped and wrote nothing of this stage: {kept}")]
+    Stopped { error: SolverError, kept: String },
     #[error(transparent)]
     Gas(#[from] gas::GasError),
     #[error("cannot create directory {path}: {source}")]
@@ -146,7 +150,12 @@ impl StateRow {
         ];
         match &self.stability {
             Some(st) => cells.extend([
-                format!("{:.6e}", st.lowest_eigenvalue),
+                // An eigenvalue that could not be computed is an empty cell, never `NaN`.
+                if st.lowest_eigenvalue.is_finite() {
+                    format!("{:.6e}", st.lowest_eigenvalue)
+                } else {
+                    String::new()
+                },
                 format!("{}{}", st.floppy_modes, if st.saturated { "+" } else { "" }),
                 st.negative_modes.to_string(),
                 st.verdict.name().to_string(),
@@ -259,6 +268,37 @@ pub fn run_one_sample(
     run_sample_prefixed(config, k, &sample_dir(out, k), options, sample_prefix(k))
 }
 
+/// The initial gas of sample `k` (RNG stream `k` of the seed), refused with the key named when its cell is
+/// too small for the neighbour list (a disk would see two images of a neighbour): the cell edge must be at
+/// least `2 (2 R_max + range + skin)`.
+pub fn initial_gas(config: &Config, k: usize) -> Result<Packing, RunError> {
+    let law = config.law.params();
+    let mut rng = rand_pcg::Pcg64::new(config.sample.seed as u128, k as u128);
+    let v0 = config.gas.v0_over_vstar * gas::escape_velocity(&law);
+    let packing = gas::granular_gas(
+        config.sample.n,
+        config.gas.solid_fraction,
+        v0,
+        law.range(),
+        &mut rng,
+    )?;
+    let needed = 2.0 * (2.0 * packing.grains.max_radius() + law.range() + config.dynamics.skin);
+    let edge = packing.cell.lengths[0].min(packing.cell.lengths[1]);
+    if edge < needed {
+        return Err(RunError::Config(ConfigError::Value {
+            key: "sample.n".into(),
+            expected: format!(
+                "enough disks for a cell edge of at least 2 (2 R_max + D0 + dynamics.skin) = {needed:.3} a \
+                 at gas.solid_fraction = {} (these {} disks give {edge:.3} a; a smaller cell would let a \
+                 disk see two images of a neighbour)",
+                config.gas.solid_fraction, config.sample.n
+            ),
+            got: config.sample.n.to_string(),
+        }));
+    }
+    Ok(packing)
+}
+
 fn create_dir(path: &Path) -> Result<(), RunError> {
     std::fs::create_dir_all(path).map_err(|source| RunError::Directory {
         path: path.display().to_string(),
@@ -284,8 +324,15 @@ fn run_sample_prefixed(
     prefix: String,
 ) -> Result<SampleSummary, RunError> {
     let start = Instant::now();
-    create_dir(&dir.join("states"))?;
     let checkpoint_path = dir.join("checkpoint.json");
+    // A fresh run draws its gas first, so that a sample too small for its cell is refused before any
+    // file is written.
+    let fresh_gas = if checkpoint_path.exists() {
+        None
+    } else {
+        Some(initial_gas(config, k)?)
+    };
+    create_dir(&dir.join("states"))?;
     let config_path = dir.join("config.toml");
     let law = config.law.params();
     let mut log = ConsoleMonitor::new(options.progress, config.sample.n);
@@ -299,6 +346,9 @@ fn run_sample_prefixed(
         }
         let stored = Config::from_file(&config_path, &[])?;
         let cp = read_checkpoint(&checkpoint_path)?;
+        // A run killed in the middle of an atomic write leaves its temporary file behind.
+        snapshot::remove_stale_temporaries(dir)?;
+        snapshot::remove_stale_temporaries(&dir.join("states"))?;
         check_resumable(&stored, config, &cp, dir)?;
         if stored != *config {
             snapshot::write_atomic(&config_path, config.to_toml().as_bytes())?;
@@ -306,16 +356,8 @@ fn run_sample_prefixed(
         log.line(&format!("resuming {} from {:?}", dir.display(), cp.phase));
         cp
     } else {
+        let packing = fresh_gas.expect("drawn above for a fresh run");
         snapshot::write_atomic(&config_path, config.to_toml().as_bytes())?;
-        let mut rng = rand_pcg::Pcg64::new(config.sample.seed as u128, k as u128);
-        let v0 = config.gas.v0_over_vstar * gas::escape_velocity(&law);
-        let packing = gas::granular_gas(
-            config.sample.n,
-            config.gas.solid_fraction,
-            v0,
-            law.range(),
-            &mut rng,
-        )?;
         snapshot::save_xyz(&dir.join("gas.xyz"), &packing, &[])?;
         Checkpoint {
             format: "cohpack-checkpoint".into(),
@@ -329,6 +371,17 @@ fn run_sample_prefixed(
     };
     let origin = checkpoint_path.display().to_string();
     let mut packing = checkpoint.packing.clone().into_packing(&origin)?;
+    if packing.len() != config.sample.n {
+        return Err(RunError::Input {
+            path: origin,
+            message: format!(
+                "it holds {} disks but the config has sample.n = {}: the checkpoint and the config \
+                 do not belong to the same run",
+                packing.len(),
+                config.sample.n
+            ),
+        });
+    }
 
     // Aggregation.
     if checkpoint.phase == Phase::Aggregation {
@@ -345,7 +398,7 @@ fn run_sample_prefixed(
                 0.0,
                 &mut log,
             )
-            .map_err(SolverError::from)?;
+            .map_err(|e| stopped(SolverError::from(e), &checkpoint_path, &checkpoint))?;
             checkpoint.aggregation_steps += outcome.steps;
             checkpoint.aggregation_wall_s += t0.elapsed().as_secs_f64();
             if outcome.clusters == 1 {
@@ -426,7 +479,9 @@ fn run_sample_prefixed(
         let load = Load::Isotropic {
             pressure: planned.pressure,
         };
-        let mut report = equilibrator.equilibrate(&mut packing, load, &mut log)?;
+        let mut report = equilibrator
+            .equilibrate(&mut packing, load, &mut log)
+            .map_err(|e| stopped(e, &checkpoint_path, &checkpoint))?;
         if report.stability.is_none() && config.equilibrium.stability_check {
             let st = stability_check.run(&law, &packing, load);
             report.stability = Some(crate::statics::equilibrator::summary(&st));
@@ -490,6 +545,21 @@ fn run_sample_prefixed(
         aggregation_wall_s: checkpoint.aggregation_wall_s,
         wall_s: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The error of a run stopped by a solver failure, saying what was kept.
+fn stopped(error: SolverError, checkpoint_path: &Path, checkpoint: &Checkpoint) -> RunError {
+    let kept = if checkpoint_path.exists() {
+        format!(
+            "the last good state (t = {:.3} T0, {} states done) is kept in {}",
+            checkpoint.packing.time,
+            checkpoint.rows.len(),
+            checkpoint_path.display()
+        )
+    } else {
+        "no checkpoint had been written yet (it failed in the first aggregation chunk)".to_string()
+    };
+    RunError::Stopped { error, kept }
 }
 
 fn write_states(dir: &Path, rows: &[StateRow]) -> Result<(), RunError> {

@@ -229,3 +229,167 @@ fn a_summary_sets_runs_beside_the_reference_and_draws_the_curves() {
     let svg = std::fs::read_to_string(dir.path().join("curves.svg")).unwrap();
     assert!(svg.contains("1 / Phi"), "axis label drawn");
 }
+
+#[test]
+fn a_disk_larger_than_half_the_cell_is_refused_with_the_disk_named() {
+    let mut data = snapshot::SnapshotData::from_packing(&small_packing());
+    data.cell_lengths = [3.0, 30.0];
+    data.radius[4] = 0.8;
+    let e = data.into_packing("big.json").unwrap_err().to_string();
+    assert!(
+        e.contains("big.json") && e.contains("disk 4") && e.contains("half the cell"),
+        "{e}"
+    );
+}
+
+/// The restart format carries everything the next step depends on: continuing from a snapshot written
+/// and read back gives the same bits as continuing from the packing in memory, for the dynamics and for
+/// the static solver; the extended XYZ frame holds the exact real positions and radii.
+#[test]
+fn a_snapshot_read_back_continues_with_the_same_bits_as_the_packing_in_memory() {
+    use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams};
+    use cohpack::model::Load;
+    use cohpack::protocol::{Equilibrator, Silent};
+    use cohpack::statics::assemble::StaticProblem;
+    use cohpack::statics::newton::{relative_residual, solve_increment, NewtonParams};
+    let law = LawParams::paper(0.005);
+    let mut rng = rand_pcg::Pcg64::new(5, 0);
+    let mut p = gas::granular_gas(40, 0.36, 0.05, law.range(), &mut rng).unwrap();
+    let dynamics = |max_time| DynamicEquilibrator {
+        law,
+        params: DynamicsParams::default(),
+        tolerance: 1e-4,
+        check_interval: 200,
+        max_time,
+    };
+    let load = Load::Isotropic { pressure: 0.01 };
+    dynamics(30.0)
+        .equilibrate(&mut p, load, &mut Silent)
+        .unwrap();
+    assert!(p.contacts.len() > 5, "{} contacts", p.contacts.len());
+    assert!(p.contacts.iter().any(|c| c.history.tangential_force != 0.0));
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("mid.json");
+    snapshot::save(&path, &p).unwrap();
+    let read_back = snapshot::load(&path).unwrap();
+    let bits = |p: &cohpack::model::Packing| {
+        serde_json::to_string(&snapshot::SnapshotData::from_packing(p)).unwrap()
+    };
+    assert_eq!(bits(&p), bits(&read_back));
+    // The next state, from memory and from the file.
+    let next = Load::Isotropic { pressure: 0.0133 };
+    let (mut a, mut b) = (p.clone(), read_back.clone());
+    let ra = dynamics(10.0)
+        .equilibrate(&mut a, next, &mut Silent)
+        .unwrap();
+    let rb = dynamics(10.0)
+        .equilibrate(&mut b, next, &mut Silent)
+        .unwrap();
+    assert!(ra.steps > 0);
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(ra.pressure.to_bits(), rb.pressure.to_bits());
+    // The static residual and one Newton increment.
+    let (sa, sb) = (
+        StaticProblem::new(law, next, &p, 0.05),
+        StaticProblem::new(law, next, &read_back, 0.05),
+    );
+    let zero = vec![0.0; sa.dofs()];
+    assert_eq!(
+        relative_residual(&sa, &zero).to_bits(),
+        relative_residual(&sb, &zero).to_bits()
+    );
+    let params = NewtonParams {
+        max_iterations: 5,
+        ..Default::default()
+    };
+    let ((qa, na), (qb, nb)) = (
+        solve_increment(&sa, 1e-10, &params),
+        solve_increment(&sb, 1e-10, &params),
+    );
+    assert!(na.iterations > 0);
+    assert_eq!(na, nb);
+    assert!(qa.iter().zip(&qb).all(|(x, y)| x.to_bits() == y.to_bits()));
+    // The XYZ frame: real positions (wrapped) and radii, exactly.
+    let xyz = snapshot::extended_xyz(&p, &[]);
+    for (i, line) in xyz.lines().skip(2).enumerate() {
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .skip(1)
+            .map(|x| x.parse().unwrap())
+            .collect();
+        let s = p.position[i];
+        let r = p.cell.to_real([
+            cohpack::model::cell::wrap_unit(s[0]),
+            cohpack::model::cell::wrap_unit(s[1]),
+        ]);
+        assert_eq!(
+            [v[0].to_bits(), v[1].to_bits()],
+            [r[0].to_bits(), r[1].to_bits()]
+        );
+        assert_eq!(v[3].to_bits(), p.grains.radius[i].to_bits());
+    }
+}
+
+/// A checkpoint cut short, or one that does not belong to the run's config, stops a resume with the
+/// file named; nothing is overwritten.
+#[test]
+fn a_corrupted_or_foreign_checkpoint_stops_a_resume_with_the_file_named() {
+    use cohpack::run::{run_sample, RunOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let config = Config::from_toml(
+        "",
+        "small",
+        &[
+            "sample.n=16".into(),
+            "sample.seed=4".into(),
+            "protocol.final_pressure=0.01".into(),
+        ],
+    )
+    .unwrap();
+    let quiet = RunOptions {
+        resume: false,
+        progress: false,
+    };
+    run_sample(&config, 0, dir.path(), &quiet).unwrap();
+    let resume = RunOptions {
+        resume: true,
+        progress: false,
+    };
+    let checkpoint = dir.path().join("checkpoint.json");
+    let good = std::fs::read(&checkpoint).unwrap();
+    // Truncated.
+    std::fs::write(&checkpoint, &good[..good.len() / 3]).unwrap();
+    let e = run_sample(&config, 0, dir.path(), &resume)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("checkpoint.json") && e.contains("EOF"), "{e}");
+    // A consistent packing of another size: the config and the checkpoint disagree.
+    let mut value: serde_json::Value = serde_json::from_slice(&good).unwrap();
+    let packing = &mut value["packing"];
+    for key in [
+        "radius",
+        "position",
+        "rotation",
+        "velocity",
+        "angular_velocity",
+    ] {
+        packing[key].as_array_mut().unwrap().pop();
+    }
+    packing["contacts"] = serde_json::json!([]);
+    std::fs::write(&checkpoint, serde_json::to_vec(&value).unwrap()).unwrap();
+    let e = run_sample(&config, 0, dir.path(), &resume)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("checkpoint.json") && e.contains("15 disks") && e.contains("sample.n = 16"),
+        "{e}"
+    );
+    // A state file cut short is named when it is read.
+    let state = dir.path().join("states/state-000.json");
+    let text = std::fs::read(&state).unwrap();
+    std::fs::write(&state, &text[..text.len() - 10]).unwrap();
+    let e = cohpack::run::load_state(dir.path(), 0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("state-000.json"), "{e}");
+}

@@ -120,6 +120,17 @@ impl SnapshotData {
                 self.radius[k]
             )));
         }
+        // The minimum image is unambiguous only when every contact reach (at most one diameter) is
+        // below half the shortest edge: a larger disk would touch two images of a neighbour.
+        let half_edge = 0.5 * self.cell_lengths[0].min(self.cell_lengths[1]);
+        if let Some(k) = self.radius.iter().position(|r| 2.0 * r >= half_edge) {
+            return Err(bad(format!(
+                "disk {k} has diameter {} but the cell edges are {:?}: a disk must be smaller than \
+                 half the cell (it would touch two images of a neighbour)",
+                2.0 * self.radius[k],
+                self.cell_lengths
+            )));
+        }
         let finite =
             |name: &str, values: &mut dyn Iterator<Item = f64>| -> Result<(), SnapshotError> {
                 match values
@@ -186,7 +197,10 @@ impl SnapshotData {
 }
 
 /// Write a file atomically: into a temporary file beside it, flushed, then renamed over the target, so
-/// the target is either the old or the new content, never half written.
+/// the target is either the old or the new content, never half written. Every failure (a full disk, a
+/// file-size limit, a missing directory) is returned with the target's name; the temporary file is
+/// removed then. A process killed mid-write may leave a hidden `.NAME.tmp-PID` beside the target, never
+/// a half-written target ([`remove_stale_temporaries`] clears them on resume).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SnapshotError> {
     use std::io::Write;
     let err = |source| SnapshotError::Write {
@@ -206,12 +220,39 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SnapshotError> {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, path)?;
+        // Make the rename itself durable (a crash right after must not bring the old file back).
+        std::fs::File::open(dir)?.sync_all()
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(err)
+}
+
+/// Remove the temporary files that [`write_atomic`] leaves behind when a process is killed mid-write
+/// (`.NAME.tmp-PID` in `dir`); other files are left alone.
+pub fn remove_stale_temporaries(dir: &Path) -> Result<(), SnapshotError> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(source) => {
+            return Err(SnapshotError::Read {
+                path: dir.display().to_string(),
+                source,
+            })
+        }
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().to_string();
+        if name.starts_with('.') && name.contains(".tmp-") {
+            std::fs::remove_file(entry.path()).map_err(|source| SnapshotError::Write {
+                path: entry.path().display().to_string(),
+                source,
+            })?;
+        }
+    }
+    Ok(())
 }
 
 /// Save a packing as a JSON snapshot.

@@ -202,9 +202,12 @@ pub fn candidate_pairs(
     let n = position.len();
     let radius_max = radius.iter().cloned().fold(0.0, f64::max);
     let bin_width = 2.0 * radius_max + extra;
+    // Bins may be wider than `bin_width`, never narrower: a dilute or absurdly large cell (a bad
+    // snapshot) gets at most about 4 N bins instead of overflowing the bin count.
+    let most = (2.0 * (n.max(1) as f64).sqrt()).ceil() + 3.0;
     let bins = [
-        (cell.lengths[0] / bin_width).floor() as usize,
-        (cell.lengths[1] / bin_width).floor() as usize,
+        (cell.lengths[0] / bin_width).floor().min(most) as usize,
+        (cell.lengths[1] / bin_width).floor().min(most) as usize,
     ];
     let mut out = Vec::with_capacity(4 * n);
     let close = |i: usize, j: usize, out: &mut Vec<([u32; 2], [f64; 2])>| {
