@@ -290,8 +290,38 @@ fn print_summary(summaries: &[SampleSummary]) {
     }
 }
 
+/// Stop at SIGINT or SIGTERM with a message instead of dying silently. Every file is written atomically
+/// and the checkpoint after every finished piece of work, so the run directory is resumable whenever
+/// the signal comes; the state in progress is redone by `--resume`.
+fn stop_cleanly_on_interrupt(out: &std::path::Path) -> Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])
+        .context("install the SIGINT/SIGTERM handler")?;
+    let out = out.display().to_string();
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            let name = if signal == SIGINT {
+                "SIGINT"
+            } else {
+                "SIGTERM"
+            };
+            eprintln!(
+                "interrupted ({name}): {out} holds every file finished so far; resume with --resume"
+            );
+            std::process::exit(130);
+        }
+    });
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    match &cli.command {
+        Command::Run { out, .. } | Command::Unload { out, .. } | Command::Crossval { out, .. } => {
+            stop_cleanly_on_interrupt(out)?
+        }
+        _ => {}
+    }
     match cli.command {
         Command::Run {
             config,

@@ -101,6 +101,7 @@ fn a_run_killed_at_any_moment_resumes_to_the_same_bits() {
     // SIGINT, resuming each time, until a run finishes by itself.
     let dir = tmp.path().join("interrupted");
     let mut kills = 0;
+    let mut clean_stops = 0;
     let mut fractions = [0.02, 0.1, 0.25, 0.05, 0.4, 0.15, 0.6, 0.3, 0.8]
         .iter()
         .cycle();
@@ -108,7 +109,7 @@ fn a_run_killed_at_any_moment_resumes_to_the_same_bits() {
         let mut child = Command::new(binary())
             .args(run_args(&config, &dir))
             .stdout(Stdio::null())
-            .stderr(Stdio::null())
+            .stderr(Stdio::piped())
             .spawn()
             .unwrap();
         // Later attempts wait longer, so that the run always ends.
@@ -120,9 +121,18 @@ fn a_run_killed_at_any_moment_resumes_to_the_same_bits() {
             } else {
                 send("-INT", child.id());
             }
-            let status = child.wait().unwrap();
-            if !status.success() {
+            let output = child.wait_with_output().unwrap();
+            if !output.status.success() {
                 kills += 1;
+                // SIGINT (once the handler is installed) stops with the message and status 130.
+                if output.status.code() == Some(130) {
+                    let stderr = String::from_utf8_lossy(&output.stderr);
+                    assert!(
+                        stderr.contains("interrupted (SIGINT)") && stderr.contains("--resume"),
+                        "{stderr}"
+                    );
+                    clean_stops += 1;
+                }
                 continue;
             }
         } else {
@@ -131,9 +141,11 @@ fn a_run_killed_at_any_moment_resumes_to_the_same_bits() {
         break;
     }
     assert!(kills >= 3, "only {kills} kills landed before the run ended");
+    assert!(clean_stops >= 1, "no SIGINT ended in the clean stop");
     // The interrupted directory ends complete (a last resume finds nothing left to do).
     let status = Command::new(binary())
         .args(run_args(&config, &dir))
+        .stdout(Stdio::null())
         .status()
         .unwrap();
     assert!(status.success());
