@@ -12,4 +12,5 @@ pub mod protocol;
 pub mod run;
 pub mod statics;
 pub mod strength;
+pub mod stress;
 pub mod tradeoff;

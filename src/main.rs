@@ -239,6 +239,18 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// The stress suite: the program on extreme parameters and scenes (stiffness, rolling resistance,
+    /// P* from 1e-4 to 1e3, N from 2 to 1e5, touching disks, floppy chains, time steps past the stability
+    /// limit, singular and indefinite static problems), each case ending in a named outcome; writes
+    /// DIR/stress.csv and DIR/stress.md (run directories under DIR/cases/). Exits non-zero when a case
+    /// does not end as expected.
+    Stress {
+        /// Only the small cases (seconds).
+        #[arg(long)]
+        quick: bool,
+        #[arg(long, short)]
+        out: PathBuf,
+    },
     /// Print a config (the built-in quick scenario, or CONFIG with --set applied) with every key.
     Config {
         config: Option<PathBuf>,
@@ -309,8 +321,38 @@ fn print_summary(summaries: &[SampleSummary]) {
     }
 }
 
+/// Stop at SIGINT or SIGTERM with a message instead of dying silently. Every file is written atomically
+/// and the checkpoint after every finished piece of work, so the run directory is resumable whenever
+/// the signal comes; the state in progress is redone by `--resume`.
+fn stop_cleanly_on_interrupt(out: &std::path::Path) -> Result<()> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let mut signals = signal_hook::iterator::Signals::new([SIGINT, SIGTERM])
+        .context("install the SIGINT/SIGTERM handler")?;
+    let out = out.display().to_string();
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            let name = if signal == SIGINT {
+                "SIGINT"
+            } else {
+                "SIGTERM"
+            };
+            eprintln!(
+                "interrupted ({name}): {out} holds every file finished so far; resume with --resume"
+            );
+            std::process::exit(130);
+        }
+    });
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    match &cli.command {
+        Command::Run { out, .. } | Command::Unload { out, .. } | Command::Crossval { out, .. } => {
+            stop_cleanly_on_interrupt(out)?
+        }
+        _ => {}
+    }
     match cli.command {
         Command::Run {
             config,
@@ -680,6 +722,45 @@ fn main() -> Result<()> {
                         r.rumpf
                     );
                 }
+            }
+        }
+        Command::Stress { quick, out } => {
+            let results = cohpack::stress::run_suite(quick, &out, |r| {
+                println!(
+                    "{:<10} {:<32} {:<20} {}{} ({:.2} s)",
+                    r.group,
+                    r.name,
+                    r.outcome.name(),
+                    if r.as_expected {
+                        ""
+                    } else {
+                        "UNEXPECTED, expected "
+                    },
+                    if r.as_expected {
+                        ""
+                    } else {
+                        r.expected.as_str()
+                    },
+                    r.wall_s
+                );
+            })
+            .with_context(|| format!("stress suite into {}", out.display()))?;
+            let unexpected: Vec<&str> = results
+                .iter()
+                .filter(|r| !r.as_expected)
+                .map(|r| r.name.as_str())
+                .collect();
+            println!(
+                "{}: {} cases",
+                out.join("stress.md").display(),
+                results.len()
+            );
+            if !unexpected.is_empty() {
+                anyhow::bail!(
+                    "{} stress case(s) did not end as expected: {}",
+                    unexpected.len(),
+                    unexpected.join(", ")
+                );
             }
         }
         Command::Config { config, set } => {
