@@ -3,11 +3,13 @@
 //! See `README.md` for the user's view and `docs/ARCHITECTURE.md` for the design.
 
 pub mod analysis;
+pub mod benchreport;
 pub mod crossval;
 pub mod dynamics;
 pub mod ensemble;
 pub mod io;
 pub mod model;
+pub mod peers;
 pub mod protocol;
 pub mod run;
 pub mod statics;

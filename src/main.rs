@@ -214,6 +214,43 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Scaling report of the criterion bench `cargo bench --bench scaling`: reads
+    /// CRITERION/scaling/<cost>/<N>/new/estimates.json, fits cost = c N^p, writes OUT.md, OUT.csv,
+    /// OUT.svg and OUT.png.
+    BenchScaling {
+        /// Criterion's output directory.
+        #[arg(long, default_value = "target/criterion")]
+        criterion: PathBuf,
+        /// Stem of the report files.
+        #[arg(long, short, default_value = "validation/scaling")]
+        out: PathBuf,
+    },
+    /// The peer comparison's cohpack side (validation/peers/run.sh): write the scene (STATE tiled
+    /// TILES x TILES, no adhesion, at rest, no history) as a LAMMPS data file and input into OUT, then
+    /// time cohpack's dynamics on it and on the full model for STEPS steps (one `cohpack ...` line each).
+    Peers {
+        /// A JSON snapshot (e.g. benches/data/rr-p1.json.gz, decompressed).
+        #[arg(long)]
+        state: PathBuf,
+        #[arg(long, default_value_t = 2)]
+        tiles: usize,
+        #[arg(long, default_value_t = 5000)]
+        steps: u64,
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Pressure P* of the cohesionless compression that makes the scene dense (src/peers.rs).
+        #[arg(long, default_value_t = 10.0)]
+        pressure: f64,
+        /// Largest number of steps of that compression.
+        #[arg(long, default_value_t = 400_000)]
+        prepare_steps: u64,
+        /// Take the scene from this snapshot (OUT/scene.json of an earlier call) instead of making it.
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// Write the LAMMPS files (and OUT/scene.json) only.
+        #[arg(long)]
+        export_only: bool,
+    },
 }
 
 fn load_config(config: &Option<PathBuf>, set: &[String]) -> Result<Config> {
@@ -602,6 +639,146 @@ fn main() -> Result<()> {
         Command::Config { config, set } => {
             print!("{}", load_config(&config, &set)?.to_toml());
         }
+        Command::BenchScaling { criterion, out } => {
+            let scalings = cohpack::benchreport::collect(&criterion)?;
+            let header = scaling_header();
+            cohpack::benchreport::write_report(&scalings, &out, &header)?;
+            print!("{}", cohpack::benchreport::markdown(&scalings, ""));
+            println!("wrote {}.{{md,csv,svg,png}}", out.display());
+        }
+        Command::Peers {
+            state,
+            tiles,
+            steps,
+            out,
+            pressure,
+            prepare_steps,
+            scene,
+            export_only,
+        } => {
+            let options = PeerOptions {
+                tiles,
+                steps,
+                pressure,
+                prepare_steps,
+                scene,
+                export_only,
+            };
+            peers(&state, &out, &options)?
+        }
     }
+    Ok(())
+}
+
+/// The header of `validation/scaling.md`: what measured it, on what.
+fn scaling_header() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!(
+        "# Cost against N (scaling bench)\n\n\
+         Measured by `RAYON_NUM_THREADS=1 cargo bench --bench scaling`, report by \
+         `cohpack bench-scaling` (this file, scaling.csv, scaling.svg/.png).\n\n\
+         Machine: {cpu}, {cores} cores shared with other jobs (other builds and runs were going on): \
+         the times are noisy, by tens of per cent, and the exponents' errors combine the scatter about \
+         the fit with criterion's 95 % intervals (src/benchreport.rs). Criterion settings are short \
+         (10 samples, 3 s of measurement). States: benches/data/rr-p1.json.gz (N = 1400, P* = 1, \
+         mu_R = 0.005 a) tiled 1x1, 2x2, 4x4, 8x8.\n"
+    )
+}
+
+/// Options of `cohpack peers`.
+struct PeerOptions {
+    tiles: usize,
+    steps: u64,
+    pressure: f64,
+    prepare_steps: u64,
+    scene: Option<PathBuf>,
+    export_only: bool,
+}
+
+/// `cohpack peers` (see src/peers.rs).
+fn peers(state: &std::path::Path, out: &std::path::Path, o: &PeerOptions) -> Result<()> {
+    use cohpack::dynamics::DynamicsParams;
+    use cohpack::peers::*;
+    let (tiles, steps) = (o.tiles, o.steps);
+    let base = cohpack::io::snapshot::load(state)?;
+    let law = scene_law();
+    let params = DynamicsParams::default();
+    let (scene, prep) = match &o.scene {
+        Some(path) => {
+            let scene = cohpack::io::snapshot::load(path)?;
+            let prep = Preparation {
+                steps: 0,
+                relative_residual: f64::NAN,
+                solid_fraction: scene.solid_fraction(),
+                contacts: 0,
+            };
+            (scene, prep)
+        }
+        None => {
+            let made = jammed_scene(&base, tiles, law, params, o.pressure, 1e-2, o.prepare_steps)?;
+            eprintln!(
+                "scene: compressed at P* = {} without adhesion for {} steps: residual {:.2e} F1, \
+                 Phi = {:.5}, {} contacts",
+                o.pressure,
+                made.1.steps,
+                made.1.relative_residual,
+                made.1.solid_fraction,
+                made.1.contacts
+            );
+            made
+        }
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    cohpack::io::snapshot::save(&out.join("scene.json"), &scene)?;
+    let dt = {
+        let mut p = scene.clone();
+        cohpack::dynamics::Integrator::new(law, params, &mut p)?.dt
+    };
+    let data = out.join("scene.data");
+    std::fs::write(&data, lammps_data(&scene, RADIUS_TYPES))
+        .with_context(|| format!("cannot write {}", data.display()))?;
+    let input = lammps_input(&scene, &law, &params, dt, steps, "scene.data", RADIUS_TYPES)
+        .map_err(anyhow::Error::msg)?;
+    let input_path = out.join("in.scene");
+    std::fs::write(&input_path, input)
+        .with_context(|| format!("cannot write {}", input_path.display()))?;
+    println!(
+        "scene n={} dt={dt:.10e} steps={steps} total_mass={:.10} phi={:.6} prepare_steps={} \
+         prepare_residual={:.3e} files={},{}",
+        scene.len(),
+        scene.grains.total_mass(),
+        prep.solid_fraction,
+        prep.steps,
+        prep.relative_residual,
+        data.display(),
+        input_path.display()
+    );
+    if o.export_only {
+        return Ok(());
+    }
+    let run = time_cohpack("no-adhesion", &scene, law, params, steps)?;
+    println!("{}", run.line());
+    // The full model on the state itself: adhesion, rolling resistance, the stored contact history.
+    let mut full = base.tiled(tiles, tiles);
+    full.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
+    full.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
+    full.strain_rate = [0.0; 2];
+    let run = time_cohpack(
+        "full-model",
+        &full,
+        cohpack::model::LawParams::paper(0.005),
+        params,
+        steps,
+    )?;
+    println!("{}", run.line());
     Ok(())
 }

@@ -1,0 +1,446 @@
+//! The peer comparison: one 2D scene run by LAMMPS and by cohpack on the same machine
+//! (`validation/peers/run.sh`).
+//!
+//! The scene. LAMMPS' granular styles have no linear adhesion (MODEL.md section 4), so the shared scene is
+//! cohesionless, and a cohesionless copy of a loose adhesive equilibrium is no scene at all: without its
+//! bonds it flies apart, and both codes measured a near gas (8800 contacts at step 0, fewer than 100
+//! after 500 steps). So [`jammed_scene`] first makes a dense cohesionless packing with cohpack itself:
+//! the N = 1400 state at P* = 1 of `configs/fig3-rr.toml` tiled 2x2 (N = 5600), adhesion off, compressed by
+//! the barostat at P* = 10 (drag on) until the residuals fall below a loose tolerance. That state, in
+//! its now fixed periodic cell, at rest, with no contact history (both codes start their springs at zero:
+//! LAMMPS cannot read cohpack's history) and no drag, is the scene. The model:
+//! - disks of mass `m_i = (d_i / a)^2` and inertia `m_i R_i^2 / 2` (`atom_style sphere`, a per-atom
+//!   density `3 / (pi R_i)` so that LAMMPS' `4/3 pi R^3 rho` is that mass, `fix nve/sphere disc`);
+//! - linear normal spring `K_N` (`hooke`), normal dashpot `alpha_N = 2 zeta sqrt(m_ij K_N)`: LAMMPS'
+//!   `damping tsuji` is `alpha(e) sqrt(m_ij K_N)` with a polynomial `alpha(e)` of the restitution
+//!   coefficient `e`, so `e` is the root of `alpha(e) = 2 zeta` ([`tsuji_restitution`]);
+//! - linear history friction `K_T`, `mu`, no tangential damping (`tangential linear_history K_T 0 mu`);
+//! - rolling resistance: LAMMPS' `rolling sds k mu_roll` gives the moment `k R_eff^2 dtheta` capped at
+//!   `mu_roll R_eff F_N`, with `R_eff = R_i R_j / (R_i + R_j)`; cohpack's is `K_R dtheta` capped at
+//!   `mu_R F_e`. So `k = K_R / R_eff^2` and `mu_roll = mu_R / R_eff`, which depend on the pair: the disks
+//!   get one of [`RADIUS_TYPES`] atom types by radius and each type pair the coefficients of its mean
+//!   radii (within a bin `R_eff` varies by about 1 / RADIUS_TYPES: the rolling coefficients are that
+//!   close, the radii, masses and every other coefficient exact);
+//! - the same time step `dt = time_step_factor / omega_max` and Verlet skin as cohpack's dynamics, the
+//!   list checked every step (`neigh_modify delay 0 every 1 check yes`).
+//!
+//! Two differences remain, both small near equilibrium: LAMMPS caps friction and rolling on the normal
+//! force with its dashpot, `|F_e + F_v|`, cohpack on `F_e`; and LAMMPS sorts its atoms in space every
+//! 1000 steps, a speed-up it is entitled to. The physics is checked by the contact count and the
+//! pressure (virial part) of both codes at step 0 and at the last step, and the kinetic energy at the
+//! last step.
+//!
+//! cohpack's side ([`time_cohpack`]) times `Integrator::run` on the fixed cell (the neighbour list built
+//! before the clock starts, as LAMMPS' "Loop time" leaves out its set-up), for this scene and for the full
+//! model (adhesion, rolling resistance, the state's own contact history).
+
+use crate::dynamics::{DynamicsError, DynamicsParams, Integrator};
+use crate::model::stress::pressure;
+use crate::model::{LawParams, Load, Packing};
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// Number of LAMMPS atom types (radius bins) that carry the pair-dependent rolling coefficients.
+pub const RADIUS_TYPES: usize = 20;
+
+/// The law of the scene: the paper's with rolling resistance `mu_R = 0.005 a` and no adhesion.
+pub fn scene_law() -> LawParams {
+    let mut law = LawParams::paper(0.005);
+    law.adhesion_force = 0.0;
+    law
+}
+
+/// The scene's packing: `state` tiled `tiles x tiles`, at rest, wrapped, with no contact history.
+pub fn scene_packing(state: &Packing, tiles: usize) -> Packing {
+    let mut p = state.tiled(tiles, tiles);
+    p.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
+    p.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
+    p.strain_rate = [0.0; 2];
+    p.contacts.clear();
+    p.wrap();
+    p
+}
+
+/// How [`jammed_scene`] made the scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Preparation {
+    pub steps: u64,
+    pub relative_residual: f64,
+    pub solid_fraction: f64,
+    pub contacts: usize,
+}
+
+/// The dense cohesionless scene (module docs): `state` tiled `tiles x tiles`, at rest, compressed under
+/// `law` (no adhesion) by the barostat at `pressure` with the dynamics' drag, in chunks of 1000 steps,
+/// until the relative residual is below `tolerance` or `max_steps` are spent; then at rest, with no
+/// history, in a fixed cell ([`scene_packing`]).
+pub fn jammed_scene(
+    state: &Packing,
+    tiles: usize,
+    law: LawParams,
+    params: DynamicsParams,
+    pressure: f64,
+    tolerance: f64,
+    max_steps: u64,
+) -> Result<(Packing, Preparation), DynamicsError> {
+    let mut p = scene_packing(state, tiles);
+    let mut it = Integrator::new(law, params, &mut p)?;
+    let load = Load::Isotropic { pressure };
+    let mut steps = 0;
+    let mut relative = it.residuals(&p, &load).relative();
+    while steps < max_steps && relative >= tolerance {
+        it.run(&mut p, &load, params.drag, 1000)?;
+        steps += 1000;
+        relative = it.residuals(&p, &load).relative();
+    }
+    let prep = Preparation {
+        steps,
+        relative_residual: relative,
+        solid_fraction: p.solid_fraction(),
+        contacts: it.forces.contacts,
+    };
+    Ok((scene_packing(&p, 1), prep))
+}
+
+/// LAMMPS' Tsuji damping prefactor as a function of the restitution coefficient `e`
+/// (`pair_style granular`, `damping tsuji`).
+pub fn tsuji_alpha(e: f64) -> f64 {
+    1.2728 - 4.2783 * e + 11.087 * e.powi(2) - 22.348 * e.powi(3) + 27.467 * e.powi(4)
+        - 18.022 * e.powi(5)
+        + 4.8218 * e.powi(6)
+}
+
+/// The restitution coefficient `e` in `[0, 1]` with `tsuji_alpha(e) = alpha` (bisection; `alpha(e)`
+/// falls from 1.2728 at `e = 0` to 0 at `e = 1`). `None` outside that range.
+pub fn tsuji_restitution(alpha: f64) -> Option<f64> {
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    if !(tsuji_alpha(hi)..=tsuji_alpha(lo)).contains(&alpha) {
+        return None;
+    }
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if tsuji_alpha(mid) > alpha {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
+/// The radius bins: type (1-based) of each disk and the mean radius of each type.
+pub fn radius_types(packing: &Packing, types: usize) -> (Vec<usize>, Vec<f64>) {
+    let r = &packing.grains.radius;
+    let (lo, hi) = (packing.grains.min_radius(), packing.grains.max_radius());
+    let width = ((hi - lo) / types as f64).max(f64::MIN_POSITIVE);
+    let bin: Vec<usize> = r
+        .iter()
+        .map(|&x| (((x - lo) / width) as usize).min(types - 1))
+        .collect();
+    let mut sum = vec![0.0; types];
+    let mut count = vec![0usize; types];
+    for (&b, &x) in bin.iter().zip(r) {
+        sum[b] += x;
+        count[b] += 1;
+    }
+    let mean = (0..types)
+        .map(|b| {
+            if count[b] > 0 {
+                sum[b] / count[b] as f64
+            } else {
+                lo + (b as f64 + 0.5) * width
+            }
+        })
+        .collect();
+    (bin.iter().map(|b| b + 1).collect(), mean)
+}
+
+/// The LAMMPS data file of the scene (`atom_style sphere`: id type diameter density x y z).
+pub fn lammps_data(packing: &Packing, types: usize) -> String {
+    let (ty, _) = radius_types(packing, types);
+    let [l1, l2] = packing.cell.lengths;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "cohpack scene: N = {} disks, cell {l1:.17} x {l2:.17} (units a, m, F0)\n",
+        packing.len()
+    );
+    let _ = writeln!(s, "{} atoms\n{types} atom types\n", packing.len());
+    let _ = writeln!(
+        s,
+        "0 {l1:.17} xlo xhi\n0 {l2:.17} ylo yhi\n-0.5 0.5 zlo zhi\n"
+    );
+    let _ = writeln!(s, "Atoms # sphere\n");
+    for (i, &t) in ty.iter().enumerate() {
+        let r = packing.grains.radius[i];
+        let x = packing.real_position(i);
+        // LAMMPS' mass is 4/3 pi R^3 rho: rho = m / (4/3 pi R^3) gives cohpack's m = 4 R^2.
+        let density = packing.grains.mass[i] / (4.0 / 3.0 * std::f64::consts::PI * r.powi(3));
+        let _ = writeln!(
+            s,
+            "{} {} {:.17} {:.17} {:.17} {:.17} 0",
+            i + 1,
+            t,
+            2.0 * r,
+            density,
+            x[0],
+            x[1]
+        );
+    }
+    s
+}
+
+/// The LAMMPS input: `data` is the data file's name, `steps` the run length.
+pub fn lammps_input(
+    packing: &Packing,
+    law: &LawParams,
+    params: &DynamicsParams,
+    dt: f64,
+    steps: u64,
+    data: &str,
+    types: usize,
+) -> Result<String, String> {
+    if law.has_adhesion() {
+        return Err("LAMMPS' granular styles have no linear adhesion: use the scene's law".into());
+    }
+    let e = tsuji_restitution(2.0 * law.damping_ratio).ok_or_else(|| {
+        format!(
+            "damping ratio {} is outside what LAMMPS' Tsuji damping can express",
+            law.damping_ratio
+        )
+    })?;
+    let (_, mean) = radius_types(packing, types);
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "# cohpack scene for LAMMPS (written by `cohpack peers`; see src/peers.rs for the mapping)\n\
+         # N = {n}, fixed periodic cell, no adhesion, zero initial contact history, no drag.\n\
+         # Solid fraction {phi:.5} (a cohesionless packing compressed by cohpack, see src/peers.rs).\n\
+         # tsuji e = {e:.12} gives alpha(e) = 2 zeta = {alpha}.\n\
+         units lj\n\
+         dimension 2\n\
+         boundary p p p\n\
+         atom_style sphere\n\
+         atom_modify map array\n\
+         comm_modify vel yes\n\
+         newton on\n\
+         read_data {data}\n\
+         velocity all set 0.0 0.0 0.0\n\
+         pair_style granular",
+        n = packing.len(),
+        phi = packing.solid_fraction(),
+        alpha = 2.0 * law.damping_ratio
+    );
+    for a in 0..types {
+        for b in a..types {
+            let reff = mean[a] * mean[b] / (mean[a] + mean[b]);
+            let (k_roll, mu_roll) = if law.has_rolling() {
+                (
+                    law.rolling_stiffness / (reff * reff),
+                    law.rolling_friction / reff,
+                )
+            } else {
+                (0.0, 0.0)
+            };
+            let _ = write!(
+                s,
+                "pair_coeff {} {} hooke {:.17} {:.17} tangential linear_history {:.17} 0.0 {:.17} \
+                 damping tsuji",
+                a + 1,
+                b + 1,
+                law.normal_stiffness,
+                e,
+                law.tangential_stiffness,
+                law.friction
+            );
+            if law.has_rolling() {
+                let _ = write!(s, " rolling sds {k_roll:.17} 0.0 {mu_roll:.17}");
+            }
+            s.push('\n');
+        }
+    }
+    let _ = writeln!(
+        s,
+        "neighbor {skin} bin\n\
+         neigh_modify delay 0 every 1 check yes\n\
+         timestep {dt:.17}\n\
+         fix integrate all nve/sphere disc\n\
+         fix plane all enforce2d\n\
+         compute touching all contact/atom\n\
+         compute touchsum all reduce sum c_touching\n\
+         variable contacts equal c_touchsum/2\n\
+         compute virial all pressure NULL virial\n\
+         compute spin all erotate/sphere\n\
+         compute moving all ke\n\
+         compute masses all property/atom mass\n\
+         compute masssum all reduce sum c_masses\n\
+         variable kinetic equal c_moving+c_spin\n\
+         thermo_style custom step atoms v_contacts c_virial v_kinetic c_masssum\n\
+         thermo_modify norm no format float %.10g\n\
+         thermo {steps}\n\
+         run {steps}",
+        skin = params.skin
+    );
+    Ok(s)
+}
+
+/// What cohpack measured on one variant of the scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CohpackRun {
+    pub variant: String,
+    pub disks: usize,
+    pub steps: u64,
+    pub seconds: f64,
+    pub contacts_start: usize,
+    pub pressure_start: f64,
+    pub contacts_end: usize,
+    pub pressure_end: f64,
+    pub kinetic_end: f64,
+    pub total_mass: f64,
+    pub dt: f64,
+    pub rebuilds: u64,
+}
+
+impl CohpackRun {
+    pub fn particle_steps_per_second(&self) -> f64 {
+        self.disks as f64 * self.steps as f64 / self.seconds
+    }
+
+    /// One `key=value` line for scripts.
+    pub fn line(&self) -> String {
+        format!(
+            "cohpack variant={} n={} steps={} seconds={:.6} particle_steps_per_s={:.6e} \
+             contacts_start={} pressure_start={:.10} contacts_end={} pressure_end={:.10} \
+             kinetic_end={:.10e} total_mass={:.10} dt={:.10e} rebuilds={}",
+            self.variant,
+            self.disks,
+            self.steps,
+            self.seconds,
+            self.particle_steps_per_second(),
+            self.contacts_start,
+            self.pressure_start,
+            self.contacts_end,
+            self.pressure_end,
+            self.kinetic_end,
+            self.total_mass,
+            self.dt,
+            self.rebuilds
+        )
+    }
+}
+
+/// The virial part of the pressure, `(sum F . l) / (2 A)`.
+fn virial_pressure(it: &Integrator, packing: &Packing) -> f64 {
+    pressure(&it.forces.virial.map(|x| x / packing.cell.area()))
+}
+
+/// Time `steps` steps of cohpack's dynamics on a fixed cell with no drag from `packing` under `law`.
+pub fn time_cohpack(
+    variant: &str,
+    packing: &Packing,
+    law: LawParams,
+    params: DynamicsParams,
+    steps: u64,
+) -> Result<CohpackRun, DynamicsError> {
+    let mut p = packing.clone();
+    let mut it = Integrator::new(law, params, &mut p)?;
+    let contacts_start = it.forces.contacts;
+    let pressure_start = virial_pressure(&it, &p);
+    let rebuilds = it.list.rebuilds;
+    let start = Instant::now();
+    it.run(&mut p, &Load::FixedCell, 0.0, steps)?;
+    let seconds = start.elapsed().as_secs_f64();
+    Ok(CohpackRun {
+        variant: variant.to_string(),
+        disks: p.len(),
+        steps,
+        seconds,
+        contacts_start,
+        pressure_start,
+        contacts_end: it.forces.contacts,
+        pressure_end: virial_pressure(&it, &p),
+        kinetic_end: p.kinetic_energy(),
+        total_mass: p.grains.total_mass(),
+        dt: it.dt,
+        rebuilds: it.list.rebuilds - rebuilds,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Cell, Grains};
+
+    #[test]
+    fn tsuji_root_gives_the_dashpot_of_the_damping_ratio() {
+        let e = tsuji_restitution(1.0).unwrap();
+        assert!((tsuji_alpha(e) - 1.0).abs() < 1e-12);
+        assert!(e > 0.0 && e < 1.0);
+        assert!(tsuji_restitution(2.0).is_none());
+    }
+
+    fn small() -> Packing {
+        let grains = Grains::from_radii(vec![0.25, 0.5, 0.33, 0.4]);
+        let mut p = Packing::at_rest(
+            Cell::square(4.0),
+            grains,
+            vec![[0.1, 0.1], [0.5, 0.5], [0.2, 0.7], [0.8, 0.3]],
+        );
+        p.velocity[1] = [0.1, 0.0];
+        p
+    }
+
+    #[test]
+    fn data_file_gives_cohpack_masses_and_types() {
+        let p = small();
+        let (ty, mean) = radius_types(&p, 4);
+        assert_eq!(ty[0], 1);
+        assert_eq!(ty[1], 4);
+        assert!((mean[0] - 0.25).abs() < 1e-12 && (mean[3] - 0.5).abs() < 1e-12);
+        let data = lammps_data(&p, 4);
+        let line = data
+            .lines()
+            .skip_while(|l| !l.starts_with("Atoms"))
+            .nth(2)
+            .unwrap();
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect();
+        let (d, rho) = (v[2], v[3]);
+        let mass = rho * 4.0 / 3.0 * std::f64::consts::PI * (d / 2.0).powi(3);
+        assert!((mass - p.grains.mass[0]).abs() < 1e-12);
+        assert!((v[4] - 0.4).abs() < 1e-12 && (v[5] - 0.4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn input_maps_the_rolling_spring_per_type_pair() {
+        let p = scene_packing(&small(), 1);
+        assert!(p.velocity.iter().all(|v| *v == [0.0; 2]) && p.contacts.is_empty());
+        let law = scene_law();
+        let input =
+            lammps_input(&p, &law, &DynamicsParams::default(), 1e-4, 10, "x.data", 4).unwrap();
+        assert_eq!(input.matches("pair_coeff").count(), 10);
+        let first = input
+            .lines()
+            .find(|l| l.starts_with("pair_coeff 1 1"))
+            .unwrap();
+        let words: Vec<&str> = first.split_whitespace().collect();
+        let sds = words.iter().position(|w| *w == "sds").unwrap();
+        let k: f64 = words[sds + 1].parse().unwrap();
+        // R_eff of two disks of radius 0.25 is 0.125.
+        assert!((k - law.rolling_stiffness / 0.125f64.powi(2)).abs() < 1e-9);
+        let mu: f64 = words[sds + 3].parse().unwrap();
+        assert!((mu - law.rolling_friction / 0.125).abs() < 1e-12);
+        assert!(lammps_input(
+            &p,
+            &LawParams::paper(0.005),
+            &DynamicsParams::default(),
+            1e-4,
+            10,
+            "x",
+            4
+        )
+        .is_err());
+    }
+}
