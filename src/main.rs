@@ -244,6 +244,12 @@ enum Command {
         /// Largest number of steps of that compression.
         #[arg(long, default_value_t = 400_000)]
         prepare_steps: u64,
+        /// Rolling-resistance length mu_R of the scene (0: no rolling spring in either code).
+        #[arg(long, default_value_t = 0.005)]
+        rolling_friction: f64,
+        /// Damping ratio zeta of the scene's normal dashpot (0: none in either code).
+        #[arg(long, default_value_t = 0.5)]
+        damping_ratio: f64,
         /// Take the scene from this snapshot (OUT/scene.json of an earlier call) instead of making it.
         #[arg(long)]
         scene: Option<PathBuf>,
@@ -653,6 +659,8 @@ fn main() -> Result<()> {
             out,
             pressure,
             prepare_steps,
+            rolling_friction,
+            damping_ratio,
             scene,
             export_only,
         } => {
@@ -661,6 +669,8 @@ fn main() -> Result<()> {
                 steps,
                 pressure,
                 prepare_steps,
+                rolling_friction,
+                damping_ratio,
                 scene,
                 export_only,
             };
@@ -700,6 +710,8 @@ struct PeerOptions {
     steps: u64,
     pressure: f64,
     prepare_steps: u64,
+    rolling_friction: f64,
+    damping_ratio: f64,
     scene: Option<PathBuf>,
     export_only: bool,
 }
@@ -710,7 +722,9 @@ fn peers(state: &std::path::Path, out: &std::path::Path, o: &PeerOptions) -> Res
     use cohpack::peers::*;
     let (tiles, steps) = (o.tiles, o.steps);
     let base = cohpack::io::snapshot::load(state)?;
-    let law = scene_law();
+    let mut law = scene_law();
+    law.rolling_friction = o.rolling_friction;
+    law.damping_ratio = o.damping_ratio;
     let params = DynamicsParams::default();
     let (scene, prep) = match &o.scene {
         Some(path) => {

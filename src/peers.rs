@@ -24,6 +24,10 @@
 //! - the same time step `dt = time_step_factor / omega_max` and Verlet skin as cohpack's dynamics, the
 //!   list checked every step (`neigh_modify delay 0 every 1 check yes`).
 //!
+//! The kinetic energy LAMMPS reports is summed here from `I = m R^2 / 2`: its `erotate/sphere` assumes a
+//! sphere's `2/5 m R^2` even where `fix nve/sphere disc` integrates a disk (a 7 % gap in the total before
+//! this was seen).
+//!
 //! Two differences remain, both small near equilibrium: LAMMPS caps friction and rolling on the normal
 //! force with its dashpot, `|F_e + F_v|`, cohpack on `F_e`; and LAMMPS sorts its atoms in space every
 //! 1000 steps, a speed-up it is entitled to. The physics is checked by the contact count and the
@@ -203,12 +207,18 @@ pub fn lammps_input(
     if law.has_adhesion() {
         return Err("LAMMPS' granular styles have no linear adhesion: use the scene's law".into());
     }
-    let e = tsuji_restitution(2.0 * law.damping_ratio).ok_or_else(|| {
-        format!(
-            "damping ratio {} is outside what LAMMPS' Tsuji damping can express",
-            law.damping_ratio
-        )
-    })?;
+    // Without a dashpot: `damping velocity` with a zero coefficient.
+    let (e, damping) = if law.damping_ratio > 0.0 {
+        let e = tsuji_restitution(2.0 * law.damping_ratio).ok_or_else(|| {
+            format!(
+                "damping ratio {} is outside what LAMMPS' Tsuji damping can express",
+                law.damping_ratio
+            )
+        })?;
+        (e, "tsuji")
+    } else {
+        (0.0, "velocity")
+    };
     let (_, mean) = radius_types(packing, types);
     let mut s = String::new();
     let _ = writeln!(
@@ -216,7 +226,7 @@ pub fn lammps_input(
         "# cohpack scene for LAMMPS (written by `cohpack peers`; see src/peers.rs for the mapping)\n\
          # N = {n}, fixed periodic cell, no adhesion, zero initial contact history, no drag.\n\
          # Solid fraction {phi:.5} (a cohesionless packing compressed by cohpack, see src/peers.rs).\n\
-         # tsuji e = {e:.12} gives alpha(e) = 2 zeta = {alpha}.\n\
+         # damping {damping}: e = {e:.12} (tsuji: alpha(e) = 2 zeta = {alpha}).\n\
          units lj\n\
          dimension 2\n\
          boundary p p p\n\
@@ -245,7 +255,7 @@ pub fn lammps_input(
             let _ = write!(
                 s,
                 "pair_coeff {} {} hooke {:.17} {:.17} tangential linear_history {:.17} 0.0 {:.17} \
-                 damping tsuji",
+                 damping {damping}",
                 a + 1,
                 b + 1,
                 law.normal_stiffness,
@@ -270,7 +280,9 @@ pub fn lammps_input(
          compute touchsum all reduce sum c_touching\n\
          variable contacts equal c_touchsum/2\n\
          compute virial all pressure NULL virial\n\
-         compute spin all erotate/sphere\n\
+         compute disc all property/atom radius omegaz mass\n\
+         variable spinatom atom 0.25*c_disc[3]*c_disc[1]^2*c_disc[2]^2\n\
+         compute spin all reduce sum v_spinatom\n\
          compute moving all ke\n\
          compute masses all property/atom mass\n\
          compute masssum all reduce sum c_masses\n\
@@ -291,6 +303,8 @@ pub struct CohpackRun {
     pub disks: usize,
     pub steps: u64,
     pub seconds: f64,
+    /// CPU seconds of the loop (`None` where `/proc/self/stat` is not there).
+    pub cpu_seconds: Option<f64>,
     pub contacts_start: usize,
     pub pressure_start: f64,
     pub contacts_end: usize,
@@ -309,13 +323,15 @@ impl CohpackRun {
     /// One `key=value` line for scripts.
     pub fn line(&self) -> String {
         format!(
-            "cohpack variant={} n={} steps={} seconds={:.6} particle_steps_per_s={:.6e} \
+            "cohpack variant={} n={} steps={} seconds={:.6} cpu_use={} particle_steps_per_s={:.6e} \
              contacts_start={} pressure_start={:.10} contacts_end={} pressure_end={:.10} \
              kinetic_end={:.10e} total_mass={:.10} dt={:.10e} rebuilds={}",
             self.variant,
             self.disks,
             self.steps,
             self.seconds,
+            self.cpu_seconds
+                .map_or("unknown".into(), |c| format!("{:.1}%", 100.0 * c / self.seconds)),
             self.particle_steps_per_second(),
             self.contacts_start,
             self.pressure_start,
@@ -327,6 +343,18 @@ impl CohpackRun {
             self.rebuilds
         )
     }
+}
+
+/// CPU time of this process so far (user + system, from `/proc/self/stat`, Linux only), to tell how much
+/// of the wall time the machine gave us.
+fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the command name (which ends with the last ')'): utime and stime are the 12th and
+    // 13th, in clock ticks (100 per second on Linux).
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }
 
 /// The virial part of the pressure, `(sum F . l) / (2 A)`.
@@ -347,14 +375,17 @@ pub fn time_cohpack(
     let contacts_start = it.forces.contacts;
     let pressure_start = virial_pressure(&it, &p);
     let rebuilds = it.list.rebuilds;
+    let cpu_start = process_cpu_seconds();
     let start = Instant::now();
     it.run(&mut p, &Load::FixedCell, 0.0, steps)?;
     let seconds = start.elapsed().as_secs_f64();
+    let cpu_seconds = cpu_start.zip(process_cpu_seconds()).map(|(a, b)| b - a);
     Ok(CohpackRun {
         variant: variant.to_string(),
         disks: p.len(),
         steps,
         seconds,
+        cpu_seconds,
         contacts_start,
         pressure_start,
         contacts_end: it.forces.contacts,

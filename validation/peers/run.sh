@@ -12,12 +12,12 @@
 # Usage: validation/peers/run.sh            (STEPS=20000 TILES=2 by default; WORK=DIR keeps the files)
 # The last line reads `ratio cohpack/lammps = X` (particle-steps per second, same scene).
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-
 if ! command -v lmp >/dev/null 2>&1; then
     echo "LAMMPS not found: install it with \`apt-get install lammps\` (Debian) and rerun"
     exit 1
 fi
+cd "$(dirname "$0")/../.."
+
 STEPS=${STEPS:-20000}
 TILES=${TILES:-2}
 WORK=${WORK:-$(mktemp -d -t cohpack-peers.XXXXXX)}
@@ -75,8 +75,13 @@ printf '%-28s %10s %16s %10s %16s %16s %14s\n' "cohpack (full model)" \
     "$(field "$full" pressure_end)" "$(field "$full" kinetic_end)" "$(field "$full" total_mass)"
 echo
 echo "throughput (particle-steps per second, N = $lmp_atoms, one core each)"
-printf '  %-52s %s  (%s s)\n' "lammps (pair granular, nve/sphere disc)" "$lmp_rate" "$lmp_seconds"
-printf '  %-52s %s  (%s s)\n' "cohpack, same scene (no adhesion)" "$same_rate" "$(field "$same" seconds)"
-printf '  %-52s %s  (%s s)\n' "cohpack, full model (adhesion, stored history)" "$full_rate" "$(field "$full" seconds)"
+lmp_cpu=$(grep -m1 '% CPU use' "$WORK/lammps.log" | awk '{print $1}')
+printf '  %-52s %s  (%s s wall, %s CPU)\n' "lammps (pair granular, nve/sphere disc)" "$lmp_rate" \
+    "$lmp_seconds" "$lmp_cpu"
+printf '  %-52s %s  (%s s wall, %s CPU)\n' "cohpack, same scene (no adhesion)" "$same_rate" \
+    "$(field "$same" seconds)" "$(field "$same" cpu_use)"
+printf '  %-52s %s  (%s s wall, %s CPU)\n' "cohpack, full model (adhesion, stored history)" "$full_rate" \
+    "$(field "$full" seconds)" "$(field "$full" cpu_use)"
+echo "(CPU = the share of the wall time the process got: below 100 % the machine was busy)"
 awk -v a="$full_rate" -v b="$lmp_rate" 'BEGIN{printf "ratio cohpack-full-model/lammps = %.3f\n", a/b}'
 awk -v a="$same_rate" -v b="$lmp_rate" 'BEGIN{printf "ratio cohpack/lammps = %.3f\n", a/b}'
