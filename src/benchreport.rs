@@ -379,6 +379,7 @@ pub fn markdown(scalings: &[CostScaling], header: &str) -> String {
             note
         );
     }
+    s.push_str(&skipping_table(scalings));
     let _ = writeln!(s, "\n## Times\n");
     let _ = writeln!(
         s,
@@ -409,6 +410,44 @@ pub fn markdown(scalings: &[CostScaling], header: &str) -> String {
     let _ = writeln!(s, "\n## What each cost times\n");
     for c in scalings {
         let _ = writeln!(s, "- `{}`: {}", c.cost.id, c.cost.what);
+    }
+    s
+}
+
+/// The force kernel with a piece of physics compiled out beside the full model, size by size: the
+/// gain `1 - t_off / t_full` (negative: slower without it).
+fn skipping_table(scalings: &[CostScaling]) -> String {
+    let find = |id: &str| scalings.iter().find(|c| c.cost.id == id);
+    let (Some(full), Some(rolling), Some(adhesion)) = (
+        find("force-full"),
+        find("force-rolling-off"),
+        find("force-adhesion-off"),
+    ) else {
+        return String::new();
+    };
+    if rolling.measured.is_empty() && adhesion.measured.is_empty() {
+        return String::new();
+    }
+    let at = |c: &CostScaling, n: usize| c.measured.iter().find(|m| m.0 == n).map(|m| m.1);
+    let mut s = String::from(
+        "\n## Force kernel: what skipping a piece of physics saves (same state)\n\n\
+         | N | full model | rolling off | gain | adhesion off | gain |\n|---|---|---|---|---|---|\n",
+    );
+    for (n, f) in &full.measured {
+        let cell = |other: Option<Estimate>| match other {
+            Some(o) => (
+                format_time(o.seconds),
+                format!("{:+.0} %", 100.0 * (1.0 - o.seconds / f.seconds)),
+            ),
+            None => ("-".into(), "-".into()),
+        };
+        let (r, rg) = cell(at(rolling, *n));
+        let (a, ag) = cell(at(adhesion, *n));
+        let _ = writeln!(
+            s,
+            "| {n} | {} | {r} | {rg} | {a} | {ag} |",
+            format_time(f.seconds)
+        );
     }
     s
 }
@@ -582,6 +621,29 @@ mod tests {
         assert!(fit_power_law(&[(1000.0, -1.0, 0.0), (2000.0, 1.0, 0.0)]).is_none());
     }
 
+    #[test]
+    fn skipping_table_sets_the_variants_beside_the_full_model() {
+        let e = |seconds: f64| Estimate {
+            seconds,
+            lower: seconds,
+            upper: seconds,
+            statistic: "mean",
+        };
+        let scaling = |id: &str, t: f64| CostScaling {
+            cost: *COSTS.iter().find(|c| c.id == id).unwrap(),
+            measured: vec![(1400, e(t))],
+            missing: vec![],
+            fit: None,
+        };
+        let s = vec![
+            scaling("force-full", 1e-4),
+            scaling("force-rolling-off", 0.8e-4),
+            scaling("force-adhesion-off", 1.1e-4),
+        ];
+        let md = markdown(&s, "");
+        assert!(md.contains("| 1400 | 100.000 us | 80.000 us | +20 % | 110.000 us | -10 % |"));
+    }
+
     const LINEAR: &str = r#"{"mean":{"confidence_interval":{"confidence_level":0.95,"lower_bound":1050.0,"upper_bound":1150.0},"point_estimate":1100.0,"standard_error":20.0},"median":{"confidence_interval":{"confidence_level":0.95,"lower_bound":1000.0,"upper_bound":1200.0},"point_estimate":1090.0,"standard_error":30.0},"median_abs_dev":{"confidence_interval":{"confidence_level":0.95,"lower_bound":1.0,"upper_bound":5.0},"point_estimate":3.0,"standard_error":1.0},"slope":{"confidence_interval":{"confidence_level":0.95,"lower_bound":990.0,"upper_bound":1010.0},"point_estimate":1000.0,"standard_error":5.0},"std_dev":{"confidence_interval":{"confidence_level":0.95,"lower_bound":10.0,"upper_bound":50.0},"point_estimate":30.0,"standard_error":10.0}}"#;
 
     #[test]
@@ -629,6 +691,7 @@ mod tests {
         let md = std::fs::read_to_string(dir.path().join("scaling.md")).unwrap();
         assert!(md.contains("| force-full | 1400, 5600, 22400, 89600 | 1.100 ± 0.00"));
         assert!(md.contains("not measured at N = 1400, 5600, 22400, 89600"));
+        assert!(!md.contains("what skipping"));
         let csv = std::fs::read_to_string(dir.path().join("scaling.csv")).unwrap();
         assert_eq!(csv.lines().count(), 5);
         assert!(dir.path().join("scaling.svg").exists() && dir.path().join("scaling.png").exists());
