@@ -823,10 +823,10 @@ fn equilibrate(
             params: StaticParams::default(),
             dynamics,
             fire: FireParams::default(),
-            stability: StabilityCheck {
+            stability: Some(StabilityCheck {
                 tolerance: 1e-9,
                 modes: 6,
-            },
+            }),
             tolerance: 1e-4,
             check_interval: 200,
             max_time: 2000.0,
