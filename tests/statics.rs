@@ -355,6 +355,30 @@ mod newton {
             max_relative = 1e-9
         );
     }
+
+    /// A pair exactly at contact (gap 0: 0.25 of an edge of 4 is exactly 1) bonds at the rest gap, as
+    /// the dynamics does: the tangent at `h = 0` is the contact branch's `K_N`, like the force.
+    #[test]
+    fn newton_bonds_a_pair_exactly_at_contact() {
+        let law = LawParams::paper(0.005);
+        let p = Packing::at_rest(
+            Cell::square(4.0),
+            Grains::from_radii(vec![0.5, 0.5]),
+            vec![[0.25, 0.5], [0.5, 0.5]],
+        );
+        let l = p.cell.branch(p.position[0], p.position[1]);
+        assert_eq!((l[0] * l[0] + l[1] * l[1]).sqrt(), 1.0);
+        let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
+        let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
+        assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
+        let s = problem.packing_at(&q);
+        let l = s.cell.branch(s.position[0], s.position[1]);
+        assert_relative_eq!(
+            (l[0] * l[0] + l[1] * l[1]).sqrt() - 1.0,
+            law.rest_gap(),
+            max_relative = 1e-9
+        );
+    }
 }
 
 mod equilibrator {

@@ -295,7 +295,10 @@ pub fn pair_response(
     };
     // Derivatives of F_e, du_T with respect to (l_x, l_y, theta_i, theta_j).
     let elastic = elastic_normal_force(p, gap);
-    let d_elastic = if gap < 0.0 {
+    // The contact branch is `h <= 0` (as in the force): at `h = 0` exactly its stiffness is `K_N`, the
+    // derivative from the side where the spring acts (with none, Newton would see no stiffness there
+    // against the adhesive pull).
+    let d_elastic = if gap <= 0.0 {
         [
             -p.normal_stiffness * n[0],
             -p.normal_stiffness * n[1],
