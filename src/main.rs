@@ -184,6 +184,18 @@ enum Command {
         #[arg(long = "label")]
         labels: Vec<String>,
     },
+    /// Draw the tension figure of several finished `tension` outputs together (e.g. with and without
+    /// rolling resistance): reads DIR/tension.csv of each, writes OUT.svg and OUT.png.
+    TensionFigure {
+        /// Output directories of `cohpack tension` (each with its tension.csv).
+        dirs: Vec<PathBuf>,
+        /// The figure's path without extension.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// A label per directory, in order (default: the directory names).
+        #[arg(long = "label")]
+        labels: Vec<String>,
+    },
     /// Tensile strength of the states of consolidation runs: unload each chosen state to a small P*,
     /// then the stepwise tension test (dynamic and static equilibrators), the smooth stretch, the limit
     /// load of the frozen network (LP) and the Rumpf estimate; writes DIR/tension.csv (one run; with
@@ -678,6 +690,23 @@ fn main() -> Result<()> {
             let md = cohpack::analysis::report::validation_report(&analyses, &reference);
             cohpack::io::snapshot::write_atomic(&out, md.as_bytes())?;
             print!("{md}");
+        }
+        Command::TensionFigure { dirs, out, labels } => {
+            let mut runs = Vec::new();
+            for (k, dir) in dirs.iter().enumerate() {
+                let rows = cohpack::strength::read_tension_csv(&dir.join("tension.csv"))?;
+                let label = labels.get(k).cloned().unwrap_or_else(|| {
+                    dir.file_name()
+                        .map_or(format!("run {k}"), |n| n.to_string_lossy().to_string())
+                });
+                runs.push((label, rows));
+            }
+            cohpack::strength::tension_figure(&out, &runs)?;
+            println!(
+                "{} and .png: {} runs",
+                out.with_extension("svg").display(),
+                runs.len()
+            );
         }
         Command::Tension {
             runs,

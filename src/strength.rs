@@ -431,6 +431,60 @@ fn write_table(path: &Path, rows: &[TensionRow]) -> Result<(), RunError> {
     Ok(())
 }
 
+/// Read a `tension.csv` written by [`tension_run`] (empty cells: not computed).
+pub fn read_tension_csv(path: &Path) -> Result<Vec<TensionRow>, RunError> {
+    let bad = |message: String| RunError::Input {
+        path: path.display().to_string(),
+        message,
+    };
+    let (header, table) = crate::io::table::read_csv(path).map_err(|e| bad(e.to_string()))?;
+    if header != TENSION_COLUMNS {
+        return Err(bad(format!(
+            "expected the columns {}, found {}",
+            TENSION_COLUMNS.join(","),
+            header.join(",")
+        )));
+    }
+    let mut rows = Vec::new();
+    for (line, cells) in table.iter().enumerate() {
+        let number = |k: usize| -> Result<Option<f64>, RunError> {
+            let cell = cells.get(k).map(String::as_str).unwrap_or("");
+            if cell.is_empty() {
+                return Ok(None);
+            }
+            cell.parse::<f64>().map(Some).map_err(|_| {
+                bad(format!(
+                    "row {}: column {} is {cell:?}, not a number",
+                    line + 2,
+                    TENSION_COLUMNS[k]
+                ))
+            })
+        };
+        let required = |k: usize| {
+            number(k)?.ok_or_else(|| {
+                bad(format!(
+                    "row {}: column {} is empty",
+                    line + 2,
+                    TENSION_COLUMNS[k]
+                ))
+            })
+        };
+        rows.push(TensionRow {
+            index: line,
+            p_c: required(0)?,
+            solid_fraction: required(1)?,
+            z: required(2)?,
+            pt_stepwise_dynamic: number(3)?,
+            pt_stepwise_static: number(4)?,
+            pt_smooth: number(5)?,
+            pt_lp: number(6)?,
+            rumpf: required(7)?,
+            peak_strain: number(8)?,
+        });
+    }
+    Ok(rows)
+}
+
 /// The figure `stem.svg/.png`: each run's strengths against `P_c*` (log x), labelled with the run's
 /// label (e.g. its `mu_R/a`).
 pub fn tension_figure(stem: &Path, runs: &[(String, Vec<TensionRow>)]) -> Result<(), RunError> {

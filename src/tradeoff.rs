@@ -6,7 +6,9 @@
 //!    ramp is run with every [`Variant`] (dynamic ramp at several strain-rate caps and tolerances, static
 //!    solver at several tolerances, FIRE if asked) into `DIR/<variant>/` (resumable run directories),
 //!    and compared state by state with a reference: the static solver converged to a tight tolerance
-//!    (`DIR/reference/`). For each variant: its consolidation wall time, the largest and the rms
+//!    (`DIR/reference/`). For each variant: its consolidation wall time, time steps (dynamics and
+//!    relaxations: a cost that does not depend on the machine's load), simulated time and Newton
+//!    iterations, the largest and the rms
 //!    `|Phi - Phi_ref|`, the same for `z`, and how many states met their criterion: `DIR/tradeoff.csv`
 //!    ([`TRADEOFF_COLUMNS`]) and `DIR/tradeoff.svg/.png` (error against wall time, log-log).
 //!
@@ -139,7 +141,7 @@ pub struct TradeoffOptions {
 }
 
 /// Columns of `tradeoff.csv`.
-pub const TRADEOFF_COLUMNS: [&str; 11] = [
+pub const TRADEOFF_COLUMNS: [&str; 14] = [
     "variant",
     "solver",
     "tolerance",
@@ -147,6 +149,9 @@ pub const TRADEOFF_COLUMNS: [&str; 11] = [
     "states",
     "equilibria",
     "wall_s",
+    "steps",
+    "sim_time",
+    "newton_iterations",
     "max_abs_dphi",
     "rms_dphi",
     "max_abs_dz",
@@ -161,6 +166,13 @@ pub struct TradeoffRow {
     pub equilibria: usize,
     /// Wall time of the consolidation states (s).
     pub wall_s: f64,
+    /// Time steps of the dynamics (the ramp's, or the static solver's relaxations): a cost that does
+    /// not depend on the machine's load.
+    pub steps: u64,
+    /// Simulated time (T0) of those steps.
+    pub sim_time: f64,
+    /// Newton iterations of the static solver.
+    pub newton_iterations: u64,
     pub max_abs_dphi: f64,
     pub rms_dphi: f64,
     pub max_abs_dz: f64,
@@ -196,6 +208,9 @@ impl TradeoffRow {
             states: pairs.len(),
             equilibria: pairs.iter().filter(|(r, _)| r.equilibrium).count(),
             wall_s: pairs.iter().map(|(r, _)| r.wall_s).sum(),
+            steps: pairs.iter().map(|(r, _)| r.steps).sum(),
+            sim_time: pairs.iter().map(|(r, _)| r.sim_time).sum(),
+            newton_iterations: pairs.iter().map(|(r, _)| r.counts.newton_iterations).sum(),
             max_abs_dphi,
             rms_dphi,
             max_abs_dz,
@@ -213,6 +228,9 @@ impl TradeoffRow {
             self.states.to_string(),
             self.equilibria.to_string(),
             format!("{:.2}", self.wall_s),
+            self.steps.to_string(),
+            format!("{:.2}", self.sim_time),
+            self.newton_iterations.to_string(),
             format!("{:.6}", self.max_abs_dphi),
             format!("{:.6}", self.rms_dphi),
             format!("{:.4}", self.max_abs_dz),

@@ -189,6 +189,19 @@ fn the_tension_command_writes_finite_positive_strengths_below_rumpf_and_the_figu
     assert_eq!(header, TENSION_COLUMNS);
     assert_eq!(cells.len(), 1);
     assert!(cells[0].iter().all(|c| !c.to_lowercase().contains("nan")));
+    // Read back (for `cohpack tension-figure`): the same strengths to the table's 7 digits.
+    let back = cohpack::strength::read_tension_csv(&out.join("tension.csv")).unwrap();
+    assert_eq!(back.len(), 1);
+    let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) => (a - b).abs() <= 1e-6 * a.abs().max(1e-12),
+        (a, b) => a.is_none() && b.is_none(),
+    };
+    assert!(close(back[0].pt_lp, r.pt_lp) && close(back[0].pt_smooth, r.pt_smooth));
+    assert!(close(Some(back[0].rumpf), Some(r.rumpf)));
+    let header_only = dir.path().join("bad.csv");
+    std::fs::write(&header_only, "p_c,phi\n1,2\n").unwrap();
+    let err = cohpack::strength::read_tension_csv(&header_only).unwrap_err();
+    assert!(err.to_string().contains("expected the columns"), "{err}");
     assert!(out.join("tension.svg").exists() && out.join("tension.png").exists());
     assert!(out.join("state-001-smooth.csv").exists());
     assert!(out.join("state-001-stepwise.csv").exists());
