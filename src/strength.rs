@@ -19,7 +19,6 @@
 
 use crate::dynamics::DynamicEquilibrator;
 use crate::io::config::{Config, ConfigError, Solver};
-use crate::io::plot::{Chart, Series};
 use crate::io::snapshot;
 use crate::io::table::write_csv;
 use crate::model::Packing;
@@ -488,7 +487,7 @@ pub fn read_tension_csv(path: &Path) -> Result<Vec<TensionRow>, RunError> {
 /// The figure `stem.svg/.png`: each run's strengths against `P_c*` (log x), labelled with the run's
 /// label (e.g. its `mu_R/a`).
 pub fn tension_figure(stem: &Path, runs: &[(String, Vec<TensionRow>)]) -> Result<(), RunError> {
-    let mut series = Vec::new();
+    use crate::io::figures::{Curve, Plot, Style};
     type Pick = fn(&TensionRow) -> Option<f64>;
     let methods: [(&str, Pick); 5] = [
         ("stepwise dynamic", |r| r.pt_stepwise_dynamic),
@@ -497,29 +496,42 @@ pub fn tension_figure(stem: &Path, runs: &[(String, Vec<TensionRow>)]) -> Result
         ("limit LP", |r| r.pt_lp),
         ("Rumpf", |r| Some(r.rumpf)),
     ];
-    for (label, rows) in runs {
-        for (name, pick) in methods {
+    // One colour per method, one line style per run.
+    let styles = [
+        Style::LineMarkers,
+        Style::Dashed,
+        Style::Markers,
+        Style::Line,
+    ];
+    let mut curves = Vec::new();
+    for (k, (label, rows)) in runs.iter().enumerate() {
+        for (color, (name, pick)) in methods.iter().enumerate() {
             let points: Vec<(f64, f64)> = rows
                 .iter()
                 .filter_map(|r| pick(r).filter(|y| y.is_finite()).map(|y| (r.p_c, y)))
                 .collect();
             if !points.is_empty() {
-                series.push(Series {
+                curves.push(Curve {
                     label: if label.is_empty() {
                         name.to_string()
                     } else {
                         format!("{name}, {label}")
                     },
                     points,
+                    errors: None,
+                    style: styles[k % styles.len()],
+                    color,
                 });
             }
         }
     }
-    Chart {
+    Plot {
         title: "Isotropic tensile strength against consolidation pressure",
-        x_label: "P_c*",
-        y_label: "P_T*",
-        series: &series,
+        x_label: "consolidation pressure P_c* (log scale)",
+        y_label: "tensile strength P_T*",
+        log_x: true,
+        log_y: false,
+        curves: &curves,
     }
     .save(stem)?;
     Ok(())
