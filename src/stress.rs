@@ -465,7 +465,7 @@ pub fn run_case(case: &Case, dir: &Path) -> CaseResult {
         }
         Scenario::TouchingCrystal { pressure } => {
             let law = LawParams::paper(0.005);
-            let mut p = triangular_crystal(8, 8, 1.0);
+            let mut p = Packing::triangular_crystal(8, 8, 1.0, 0.5);
             let report = equilibrate(
                 &law,
                 &mut p,
@@ -495,7 +495,7 @@ pub fn run_case(case: &Case, dir: &Path) -> CaseResult {
         }
         Scenario::StaticSingular => {
             let law = LawParams::paper(0.005);
-            let mut p = triangular_crystal(6, 6, 1.0 - 1e-5);
+            let mut p = Packing::triangular_crystal(6, 6, 1.0 - 1e-5, 0.5);
             let l = p.cell.lengths;
             p.cell.lengths[0] += 4.0;
             for s in &mut p.position {
@@ -901,23 +901,6 @@ fn newton_case(law: &LawParams, packing: &Packing, r: &mut CaseResult) {
         "{} in {} iterations, {} factorisations",
         report.outcome, report.iterations, report.factorisations
     );
-}
-
-/// Equal disks (d = a) on a triangular lattice of `nx` by `ny` sites (`ny` even) with the given spacing.
-fn triangular_crystal(nx: usize, ny: usize, spacing: f64) -> Packing {
-    let position = (0..nx * ny)
-        .map(|k| {
-            let (row, col) = (k / nx, k % nx);
-            [
-                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                (row as f64 + 0.5) / ny as f64,
-            ]
-        })
-        .collect();
-    let cell = Cell {
-        lengths: [nx as f64 * spacing, ny as f64 * spacing * 3f64.sqrt() / 2.0],
-    };
-    Packing::at_rest(cell, Grains::from_radii(vec![0.5; nx * ny]), position)
 }
 
 /// A zig-zag chain of `n` disks of diameter `a`, each bonded to the next at the rest gap, bent by 30

@@ -55,6 +55,24 @@ impl Packing {
         }
     }
 
+    /// Disks of radius `radius` on a triangular lattice of `nx` by `ny` sites with the given spacing
+    /// (`ny` even for a periodic lattice), at rest: the hand-checkable scene of tests and stress cases.
+    pub fn triangular_crystal(nx: usize, ny: usize, spacing: f64, radius: f64) -> Self {
+        let position = (0..nx * ny)
+            .map(|k| {
+                let (row, col) = (k / nx, k % nx);
+                [
+                    (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
+                    (row as f64 + 0.5) / ny as f64,
+                ]
+            })
+            .collect();
+        let cell = Cell {
+            lengths: [nx as f64 * spacing, ny as f64 * spacing * 3f64.sqrt() / 2.0],
+        };
+        Packing::at_rest(cell, Grains::from_radii(vec![radius; nx * ny]), position)
+    }
+
     pub fn len(&self) -> usize {
         self.grains.len()
     }

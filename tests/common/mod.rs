@@ -2,25 +2,13 @@
 #![allow(dead_code)] // each test file uses a part of it
 
 use cohpack::io::config::Config;
-use cohpack::model::{Cell, Grains, Packing};
+use cohpack::model::Packing;
 use cohpack::run::RunOptions;
 
 /// Disks of radius `radius` on a triangular lattice of `nx` by `ny` sites with the given spacing (`ny`
 /// even for a periodic lattice).
 pub fn triangular_crystal_of(nx: usize, ny: usize, spacing: f64, radius: f64) -> Packing {
-    let position = (0..nx * ny)
-        .map(|k| {
-            let (row, col) = (k / nx, k % nx);
-            [
-                (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                (row as f64 + 0.5) / ny as f64,
-            ]
-        })
-        .collect();
-    let cell = Cell {
-        lengths: [nx as f64 * spacing, ny as f64 * spacing * 3f64.sqrt() / 2.0],
-    };
-    Packing::at_rest(cell, Grains::from_radii(vec![radius; nx * ny]), position)
+    Packing::triangular_crystal(nx, ny, spacing, radius)
 }
 
 /// Equal disks (d = a) on a triangular lattice of `nx` by `ny` sites with the given spacing.
