@@ -495,16 +495,8 @@ pub fn run_case(case: &Case, dir: &Path) -> CaseResult {
         }
         Scenario::StaticSingular => {
             let law = LawParams::paper(0.005);
-            let mut p = Packing::triangular_crystal(6, 6, 1.0 - 1e-5, 0.5);
-            let l = p.cell.lengths;
-            p.cell.lengths[0] += 4.0;
-            for s in &mut p.position {
-                s[0] *= l[0] / p.cell.lengths[0];
-            }
-            p.position.push([(l[0] + 2.0) / p.cell.lengths[0], 0.5]);
-            let mut radius = p.grains.radius.clone();
-            radius.push(0.4);
-            let mut p = Packing::at_rest(p.cell, Grains::from_radii(radius), p.position.clone());
+            let mut p =
+                Packing::triangular_crystal(6, 6, 1.0 - 1e-5, 0.5).with_free_disks(4.0, &[0.4]);
             // Disk 0 pushed off its site: Newton must iterate (and factorise) with the free disk's
             // three zero modes in the tangent.
             p.position[0][0] += 2e-6 / p.cell.lengths[0];

@@ -195,36 +195,11 @@ mod stability {
 
     /// The compressed 6 x 6 crystal, and `rattlers` small free disks in a strip of their own.
     fn crystal_with_rattlers(rattlers: usize) -> Packing {
-        let (nx, ny) = (6usize, 6usize);
-        let d = 1.0 - 2e-5;
-        let mut position: Vec<[f64; 2]> = (0..nx * ny)
-            .map(|k| {
-                let (row, col) = (k / nx, k % nx);
-                [
-                    (col as f64 + 0.5 * (row % 2) as f64) / nx as f64,
-                    (row as f64 + 0.5) / ny as f64,
-                ]
-            })
-            .collect();
-        let mut radii = vec![0.5; nx * ny];
-        let mut cell = Cell {
-            lengths: [nx as f64 * d, ny as f64 * d * 3f64.sqrt() / 2.0],
-        };
-        if rattlers > 0 {
-            // Small disks in pockets of their own: widen the cell by a column-free strip.
-            cell.lengths[0] += 3.0;
-            for s in &mut position {
-                s[0] *= nx as f64 * d / cell.lengths[0];
-            }
-            for k in 0..rattlers {
-                position.push([
-                    (nx as f64 * d + 1.5) / cell.lengths[0],
-                    (k as f64 + 0.5) / rattlers as f64,
-                ]);
-                radii.push(0.3);
-            }
+        let crystal = super::triangular_crystal(6, 6, 1.0 - 2e-5);
+        if rattlers == 0 {
+            return crystal;
         }
-        Packing::at_rest(cell, Grains::from_radii(radii), position)
+        crystal.with_free_disks(3.0, &vec![0.3; rattlers])
     }
 
     #[test]
@@ -460,17 +435,7 @@ mod equilibrator {
     fn singular_and_indefinite_tangents_end_in_named_outcomes() {
         let law = LawParams::paper(0.005);
         // A crystal with a far free disk, under pressure.
-        let (nx, ny) = (6usize, 6usize);
-        let mut p = super::triangular_crystal(nx, ny, 1.0 - 1e-5);
-        let l = p.cell.lengths;
-        p.cell.lengths[0] += 4.0;
-        for s in &mut p.position {
-            s[0] *= l[0] / p.cell.lengths[0];
-        }
-        p.position.push([(l[0] + 2.0) / p.cell.lengths[0], 0.5]);
-        let mut radius = p.grains.radius.clone();
-        radius.push(0.4);
-        let p = Packing::at_rest(p.cell, Grains::from_radii(radius), p.position.clone());
+        let p = super::triangular_crystal(6, 6, 1.0 - 1e-5).with_free_disks(4.0, &[0.4]);
         let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
         let (_, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
         assert!(report.relative_residual.is_finite(), "{report:?}");

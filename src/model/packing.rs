@@ -73,6 +73,29 @@ impl Packing {
         Packing::at_rest(cell, Grains::from_radii(vec![radius; nx * ny]), position)
     }
 
+    /// This packing at rest in its cell widened by `strip` along x (the disks keep their real
+    /// positions), with free disks of the given radii in the middle of the strip, spread evenly along y:
+    /// rattlers and zero modes of known number, for tests and stress cases.
+    pub fn with_free_disks(&self, strip: f64, radii: &[f64]) -> Packing {
+        let l = self.cell.lengths[0];
+        let mut cell = self.cell;
+        cell.lengths[0] += strip;
+        let mut position: Vec<[f64; 2]> = self
+            .position
+            .iter()
+            .map(|s| [s[0] * (l / cell.lengths[0]), s[1]])
+            .collect();
+        let mut radius = self.grains.radius.clone();
+        for (k, &r) in radii.iter().enumerate() {
+            position.push([
+                (l + 0.5 * strip) / cell.lengths[0],
+                (k as f64 + 0.5) / radii.len() as f64,
+            ]);
+            radius.push(r);
+        }
+        Packing::at_rest(cell, Grains::from_radii(radius), position)
+    }
+
     pub fn len(&self) -> usize {
         self.grains.len()
     }
