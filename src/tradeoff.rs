@@ -351,9 +351,12 @@ pub fn tradeoff(
             &summary.rows,
             &reference.rows,
         ));
+        // Rewritten after every variant, so a long comparison shows what it has so far.
         write_table(out, &rows)?;
     }
-    write_table(out, &rows)?;
+    if rows.is_empty() {
+        write_table(out, &rows)?;
+    }
     if let Some(from) = options.trace_from {
         let Some(k) = (0..reference.rows.len().saturating_sub(1)).min_by(|&a, &b| {
             let d = |i: usize| (reference.rows[i].p_star / from).ln().abs();
