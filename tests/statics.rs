@@ -429,6 +429,29 @@ mod equilibrator {
         assert!(again < 1e-6, "{again}");
     }
 
+    /// A relaxation time step past Verlet's limit blows up; the relaxation is then run again from its
+    /// start at the ramp's own time step, so the result is the slow relaxation's, bit for bit.
+    #[test]
+    fn a_relaxation_that_blows_up_is_rerun_at_the_ramps_time_step() {
+        let law = LawParams::paper(0.005);
+        let start = super::aggregated(&law);
+        let load = Load::Isotropic { pressure: 0.05 };
+        let run = |factor: f64| {
+            let mut e = equilibrator(law, 1e-6);
+            e.params.relaxation_time_step_factor = factor;
+            let mut p = start.clone();
+            let r = e.equilibrate(&mut p, load, &mut Silent).unwrap();
+            (p, r)
+        };
+        let (slow, slow_report) = run(DynamicsParams::default().time_step_factor);
+        let (fast, fast_report) = run(10.0);
+        assert!(slow_report.equilibrium && fast_report.equilibrium);
+        assert!(slow_report.counts.relaxations >= 1, "{slow_report:?}");
+        assert_eq!(slow.position, fast.position);
+        assert_eq!(slow.cell.lengths, fast.cell.lengths);
+        assert_eq!(slow_report.steps, fast_report.steps);
+    }
+
     /// Singular (a free disk: three zero modes) and indefinite (a pair in the attractive range) tangents
     /// end in a named outcome with a finite residual, never NaN.
     #[test]

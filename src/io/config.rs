@@ -431,6 +431,10 @@ impl Config {
             ("statics.relaxation_time", st.relaxation_time),
             ("statics.max_relaxation_time", st.max_relaxation_time),
             ("statics.handoff", st.handoff),
+            (
+                "statics.relaxation_time_step_factor",
+                st.relaxation_time_step_factor,
+            ),
         ] {
             check(key, value, "a finite number > 0", |x| x > 0.0)?;
         }

@@ -10,8 +10,14 @@
 //! rearrangement: the dynamics with the drag (default, the fastest measured) or FIRE, both on the same
 //! force law and both updating the contact history along their path. The relaxation is stopped early,
 //! as soon as its residual is below a hand-off level, and Newton is tried again from there, re-referenced;
-//! each failed try lowers the hand-off level and lengthens the next relaxation. A Newton run that moves a
-//! disk beyond its pair list's margin is re-referenced and continued.
+//! each failed try lowers the hand-off level and lengthens the next relaxation. A relaxation that ends on
+//! its time budget with the packing still falling (residual above [`NEWTON_GATE`] times the hand-off) is
+//! continued, longer, without a Newton try: Newton converges only near an equilibrium (from about 1e-2
+//! F1 at P* = 1; the piecewise-smooth friction law, with kinks a few 1e-5 a apart, stops it farther
+//! out). The relaxation runs at its own time step (`relaxation_time_step_factor`, default 0.5 against the
+//! ramp's 0.2): it needs a stable dissipative path to an equilibrium, not the physical one, and it is
+//! most of the solver's cost. A Newton run that moves a disk beyond its pair list's margin is
+//! re-referenced and continued.
 //!
 //! Every state that Newton returns is checked with [`super::stability::sparse_stability`] (unless
 //! `equilibrium.stability_check` is off, e.g. for an unloading ramp whose states are not tested); an unstable
@@ -60,8 +66,15 @@ pub struct StaticParams {
     pub relaxation_time: f64,
     pub max_relaxation_time: f64,
     /// A relaxation stops when its residual (relative to `F1`) is below this level and Newton takes
-    /// over; each failed try divides it by 4, down to the equilibrium tolerance.
+    /// over; each failed try divides it by 4, down to the equilibrium tolerance. A relaxation that ends
+    /// on its time budget more than [`NEWTON_GATE`] times above it (the packing still falling) goes on
+    /// without a Newton try.
     pub handoff: f64,
+    /// `dt omega_max` of the dynamic relaxation (the ramp's own `dynamics.time_step_factor` is for
+    /// the physical path; a relaxation needs only a stable, dissipative one). Velocity Verlet is stable
+    /// below about 0.8 at z = 6 ([`crate::dynamics`]); a relaxation that blows up is run again from its
+    /// start at the ramp's factor.
+    pub relaxation_time_step_factor: f64,
     /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.
     pub unstable_retries: usize,
 }
@@ -76,10 +89,16 @@ impl Default for StaticParams {
             relaxation_time: 2.0,
             max_relaxation_time: 32.0,
             handoff: 1e-2,
+            relaxation_time_step_factor: 0.5,
             unstable_retries: 2,
         }
     }
 }
+
+/// A relaxation that ends on its time budget with a residual more than this many times its hand-off
+/// level is still in its rearrangement: Newton is not tried from it (it would stall, at the cost of
+/// `newton_iterations` factorisations).
+pub const NEWTON_GATE: f64 = 10.0;
 
 /// Parameters of the stability check of each state.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -159,14 +178,33 @@ impl StaticEquilibrator {
         monitor: &mut dyn Monitor,
     ) -> Result<EquilibriumReport, SolverError> {
         match self.params.relaxation {
-            Relaxation::Dynamic => DynamicEquilibrator {
-                law: self.law,
-                params: self.dynamics,
-                tolerance,
-                check_interval: self.check_interval,
-                max_time: time,
+            Relaxation::Dynamic => {
+                let relax =
+                    |time_step_factor: f64, packing: &mut Packing, monitor: &mut dyn Monitor| {
+                        DynamicEquilibrator {
+                            law: self.law,
+                            params: DynamicsParams {
+                                time_step_factor,
+                                ..self.dynamics
+                            },
+                            tolerance,
+                            check_interval: self.check_interval,
+                            max_time: time,
+                        }
+                        .equilibrate(packing, load, monitor)
+                    };
+                let start = packing.clone();
+                let fast = self.params.relaxation_time_step_factor;
+                match relax(fast, packing, monitor) {
+                    Err(SolverError::Dynamics(crate::dynamics::DynamicsError::Unstable {
+                        ..
+                    })) if fast > self.dynamics.time_step_factor => {
+                        *packing = start;
+                        relax(self.dynamics.time_step_factor, packing, monitor)
+                    }
+                    result => result,
+                }
             }
-            .equilibrate(packing, load, monitor),
             Relaxation::Fire => {
                 // FIRE has no physical time: its budget is the number of dynamics steps in `time`.
                 let g = &packing.grains;
@@ -214,49 +252,56 @@ impl Equilibrator for StaticEquilibrator {
         let mut unstable_left = self.params.unstable_retries;
         let mut last_stability: Option<StabilityReport> = None;
         let newton = self.newton();
+        let mut try_newton = true;
         loop {
             // Newton from the current state, re-referenced while it keeps moving beyond its margin.
-            let mut moves = 0;
-            let (candidate, outcome) = loop {
-                let problem = StaticProblem::new(self.law, load, packing, self.params.margin);
-                let before = relative_residual(&problem, &vec![0.0; problem.dofs()]);
-                let (q, report) = solve_increment(&problem, self.tolerance, &newton);
-                counts.newton_iterations += report.iterations as u64;
-                counts.factorisations += report.factorisations as u64;
-                monitor.update(&Progress {
-                    time: packing.time - start,
-                    steps,
-                    relative_residual: report.relative_residual,
-                    clusters: None,
-                });
-                match report.outcome {
-                    Outcome::Moved { .. } if report.relative_residual < before && moves < 50 => {
-                        moves += 1;
-                        *packing = keep_time(problem.packing_at(&q), packing.time);
+            if try_newton {
+                let mut moves = 0;
+                let (candidate, outcome) = loop {
+                    let problem = StaticProblem::new(self.law, load, packing, self.params.margin);
+                    let before = relative_residual(&problem, &vec![0.0; problem.dofs()]);
+                    let (q, report) = solve_increment(&problem, self.tolerance, &newton);
+                    counts.newton_iterations += report.iterations as u64;
+                    counts.factorisations += report.factorisations as u64;
+                    monitor.update(&Progress {
+                        time: packing.time - start,
+                        steps,
+                        relative_residual: report.relative_residual,
+                        clusters: None,
+                    });
+                    match report.outcome {
+                        Outcome::Moved { .. }
+                            if report.relative_residual < before && moves < 50 =>
+                        {
+                            moves += 1;
+                            *packing = keep_time(problem.packing_at(&q), packing.time);
+                        }
+                        outcome => {
+                            break (keep_time(problem.packing_at(&q), packing.time), outcome)
+                        }
                     }
-                    outcome => break (keep_time(problem.packing_at(&q), packing.time), outcome),
-                }
-            };
-            if outcome == Outcome::Converged {
-                let Some(check) = &self.stability else {
-                    *packing = candidate;
-                    break;
                 };
-                let stability = check.run(&self.law, &candidate, load);
-                let unstable = stability.verdict == Verdict::Unstable;
-                if !unstable || unstable_left == 0 || packing.time - start >= self.max_time {
-                    *packing = candidate;
-                    last_stability = Some(stability);
-                    break;
+                if outcome == Outcome::Converged {
+                    let Some(check) = &self.stability else {
+                        *packing = candidate;
+                        break;
+                    };
+                    let stability = check.run(&self.law, &candidate, load);
+                    let unstable = stability.verdict == Verdict::Unstable;
+                    if !unstable || unstable_left == 0 || packing.time - start >= self.max_time {
+                        *packing = candidate;
+                        last_stability = Some(stability);
+                        break;
+                    }
+                    // A saddle: push it along its lowest mode, then relax to the criterion itself.
+                    unstable_left -= 1;
+                    counts.unstable += 1;
+                    *packing = match &stability.lowest_mode {
+                        Some(mode) => push_along(&self.law, load, &candidate, mode),
+                        None => candidate,
+                    };
+                    handoff = self.tolerance;
                 }
-                // A saddle: push it along its lowest mode, then relax to the criterion itself.
-                unstable_left -= 1;
-                counts.unstable += 1;
-                *packing = match &stability.lowest_mode {
-                    Some(mode) => push_along(&self.law, load, &candidate, mode),
-                    None => candidate,
-                };
-                handoff = self.tolerance;
             }
             if packing.time - start >= self.max_time {
                 break;
@@ -272,7 +317,12 @@ impl Equilibrator for StaticEquilibrator {
                 break;
             }
             relaxation_time = (2.0 * relaxation_time).min(self.params.max_relaxation_time);
-            handoff = (0.25 * handoff).max(self.tolerance);
+            // Still falling at the end of its budget: relax on, longer, before any Newton try.
+            try_newton = r.residuals.relative() <= NEWTON_GATE * handoff
+                || relaxation_time >= self.params.max_relaxation_time;
+            if try_newton {
+                handoff = (0.25 * handoff).max(self.tolerance);
+            }
         }
         // The final state, measured as the dynamics measures it.
         let it = Integrator::new(self.law, self.dynamics, packing)?;

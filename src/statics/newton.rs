@@ -4,7 +4,8 @@
 //! iteration factorises `K + lambda diag|K|` (Marquardt's scaling: every degree of freedom damped by its
 //! own diagonal stiffness, so forces, moments and cell strains alike; sparse LU from faer, since `K` is
 //! not symmetric on the sliding branch), takes the step `dq = (K + lambda diag|K|)^-1 R`, limits its
-//! largest component to `max_step`, and backtracks on the merit `|R|^2` (a few halvings). A full step
+//! largest component to `max_step`, and backtracks on the merit `|R|^2` (a few halvings; cell rows as
+//! stresses, in the criterion's units). A full step
 //! lowers `lambda` tenfold (towards plain Newton, quadratic convergence), a cut step raises it tenfold, a
 //! failed one a hundredfold (towards small steps along the scaled residual); the run stalls when
 //! `lambda` passes `1e6`. The two global translations are removed by pinning the translation of disk 0;
@@ -27,10 +28,10 @@
 
 use super::assemble::StaticProblem;
 use crate::model::law::Tangent as TangentKind;
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
 use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
-use faer::Mat;
+use faer::{Conj, Mat, Par};
 use serde::Serialize;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -123,15 +124,29 @@ fn relative_residual_of(problem: &StaticProblem, q: &[f64], r: &[f64]) -> f64 {
     worst / scale
 }
 
-/// The merit `|R|^2` of the line search, without disk 0's translation (pinned).
-fn merit(r: &[f64]) -> f64 {
-    r.iter().skip(2).map(|x| x * x).sum()
+/// The merit `|R|^2` of the line search, in the units of the criterion: forces and moments as they are,
+/// each cell row as the stress it stands for times `a` (`Q_k (1 + eps_k) / A`, as in
+/// [`relative_residual`]); unscaled, the cell rows (`A` times a stress) would outweigh every disk's by
+/// the cell area and the line search would trade the disks' balance for the cell's. Disk 0's translation
+/// (pinned) is left out.
+fn merit(problem: &StaticProblem, q: &[f64], r: &[f64]) -> f64 {
+    let disks = 3 * problem.reference().len();
+    let mut sum: f64 = r[2..disks].iter().map(|x| x * x).sum();
+    if problem.has_cell_dofs() {
+        let l = problem.reference().cell.lengths;
+        let area = l[0] * l[1] * (1.0 + q[disks]) * (1.0 + q[disks + 1]);
+        for k in 0..2 {
+            sum += (r[disks + k] * (1.0 + q[disks + k]) / area).powi(2);
+        }
+    }
+    sum
 }
 
 /// The tangent of one increment with its fixed sparsity pattern: the symbolic structure of the disks'
 /// block, the order in which the values fill it, and its symbolic LU, all built once and reused at every
-/// iteration. The two cell strains couple to every disk: kept in the sparse matrix they would make the
-/// LU dense, so they are eliminated by a bordered solve (the 2 x 2 Schur complement).
+/// iteration, as are the numeric factors' storage and the work space (faer's low-level LU: no
+/// allocation per factorisation). The two cell strains couple to every disk: kept in the sparse matrix
+/// they would make the LU dense, so they are eliminated by a bordered solve (the 2 x 2 Schur complement).
 struct Tangent {
     /// Disk degrees of freedom (`3 N`); the cell strains, if any, follow.
     disks: usize,
@@ -140,12 +155,13 @@ struct Tangent {
     symbolic: SymbolicSparseColMat<usize>,
     argsort: Argsort<usize>,
     lu: Option<SymbolicLu<usize>>,
+    numeric: NumericLu<usize, f64>,
+    work: MemBuffer,
     values: Vec<f64>,
 }
 
-/// One factorised tangent: the disks' LU and the cell border.
+/// One factorised tangent: the cell border (the disks' LU stays in the [`Tangent`]).
 struct Factorised {
-    lu: Lu<usize, f64>,
     /// `K_dc` (disks x cell), `K_cd` (cell x disks), `K_cc`.
     border: Vec<[f64; 2]>,
     border_t: Vec<[f64; 2]>,
@@ -172,6 +188,8 @@ impl Tangent {
             symbolic,
             argsort,
             lu: None,
+            numeric: NumericLu::new(),
+            work: MemBuffer::new(StackReq::EMPTY),
             values: Vec::with_capacity(block.len()),
         })
     }
@@ -202,15 +220,26 @@ impl Tangent {
             SparseColMat::new_from_argsort(self.symbolic.clone(), &self.argsort, &self.values)
                 .map_err(|e| format!("stiffness assembly failed: {e:?}"))?;
         if self.lu.is_none() {
-            let symbolic = SymbolicLu::try_new(matrix.symbolic())
+            let symbolic = factorize_symbolic_lu(matrix.symbolic(), Default::default())
                 .map_err(|e| format!("symbolic LU failed: {e:?}"))?;
+            let work = StackReq::any_of(&[
+                symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
+                symbolic.solve_in_place_scratch::<f64>(3, Par::Seq),
+            ]);
+            self.work = MemBuffer::try_new(work).map_err(|e| format!("LU work space: {e:?}"))?;
             self.lu = Some(symbolic);
         }
-        let symbolic = self.lu.clone().expect("set above");
-        let lu = Lu::try_new_with_symbolic(symbolic, matrix.as_ref())
+        let symbolic = self.lu.as_ref().expect("set above");
+        symbolic
+            .factorize_numeric_lu(
+                &mut self.numeric,
+                matrix.as_ref(),
+                Par::Seq,
+                MemStack::new(&mut self.work),
+                Default::default(),
+            )
             .map_err(|e| format!("LU factorisation failed: {e:?}"))?;
         Ok(Factorised {
-            lu,
             border,
             border_t,
             corner,
@@ -218,10 +247,11 @@ impl Tangent {
     }
 }
 
-impl Factorised {
-    /// Solve `(K + damping) dq = rhs` (disk 0's translation rows of `rhs` ignored).
-    fn solve(&self, rhs: &[f64]) -> Vec<f64> {
-        let m = self.border.len();
+impl Tangent {
+    /// Solve `(K + damping) dq = rhs` with the last factorisation `f` (disk 0's translation rows of `rhs`
+    /// ignored).
+    fn solve(&mut self, f: &Factorised, rhs: &[f64]) -> Vec<f64> {
+        let m = f.border.len();
         let cells = rhs.len() - m;
         let disk_rhs = |r: usize| if r < 2 { 0.0 } else { rhs[r] };
         // A^-1 [r_d, K_dc]: the disks' response to the residual and to each cell strain.
@@ -230,22 +260,28 @@ impl Factorised {
             if c == 0 {
                 disk_rhs(r)
             } else {
-                self.border[r][c - 1]
+                f.border[r][c - 1]
             }
         });
-        self.lu.solve_in_place(x.as_mut());
+        let symbolic = self.lu.as_ref().expect("solve follows a factorisation");
+        LuRef::new_unchecked(symbolic, &self.numeric).solve_in_place_with_conj(
+            Conj::No,
+            x.as_mut(),
+            Par::Seq,
+            MemStack::new(&mut self.work),
+        );
         let mut dq: Vec<f64> = (0..m).map(|r| x[(r, 0)]).collect();
         if cells == 0 {
             return dq;
         }
         // Schur complement S = K_cc - K_cd A^-1 K_dc, right side r_c - K_cd A^-1 r_d.
-        let mut s = self.corner;
+        let mut s = f.corner;
         let mut b = [rhs[m], rhs[m + 1]];
         for r in 0..m {
             for k in 0..2 {
-                b[k] -= self.border_t[r][k] * x[(r, 0)];
+                b[k] -= f.border_t[r][k] * x[(r, 0)];
                 for l in 0..2 {
-                    s[k][l] -= self.border_t[r][k] * x[(r, 1 + l)];
+                    s[k][l] -= f.border_t[r][k] * x[(r, 1 + l)];
                 }
             }
         }
@@ -336,7 +372,7 @@ pub fn solve_increment(
         };
         // Disk 0's translation is pinned: its two rows are not equations (its force is minus the sum of
         // all the others, and is checked with them).
-        let mut step = lu.solve(&eval.residual);
+        let mut step = tangent.solve(&lu, &eval.residual);
         if step.iter().any(|x| !x.is_finite()) {
             lambda = (lambda * 100.0).max(1e-6);
             continue;
@@ -347,13 +383,14 @@ pub fn solve_increment(
             step.iter_mut().for_each(|x| *x *= s);
         }
         // Backtracking on |R|^2; a step that needs cutting raises the damping for the next one.
-        let m0 = merit(&eval.residual);
+        let m0 = merit(problem, &q, &eval.residual);
         let mut accepted = None;
         let mut t = 1.0;
         for _ in 0..params.halvings {
             let trial: Vec<f64> = q.iter().zip(&step).map(|(a, b)| a + t * b).collect();
             let e = problem.evaluate_with(&trial, true, kind(relative));
-            if e.residual.iter().all(|x| x.is_finite()) && merit(&e.residual) < m0 {
+            if e.residual.iter().all(|x| x.is_finite()) && merit(problem, &trial, &e.residual) < m0
+            {
                 accepted = Some((trial, e));
                 break;
             }
