@@ -438,6 +438,12 @@ impl Config {
         ] {
             check(key, value, "a finite number > 0", |x| x > 0.0)?;
         }
+        check(
+            "statics.relaxation_drag",
+            st.relaxation_drag,
+            "a finite number >= 0",
+            |x| x >= 0.0,
+        )?;
         let p = &self.protocol;
         check(
             "protocol.assembly_pressure",

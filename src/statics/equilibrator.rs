@@ -75,6 +75,10 @@ pub struct StaticParams {
     /// below about 0.8 at z = 6 ([`crate::dynamics`]); a relaxation that blows up is run again from its
     /// start at the ramp's factor.
     pub relaxation_time_step_factor: f64,
+    /// Global drag rate `gamma` (1/T0) of the dynamic relaxation (the ramp's `dynamics.drag` is for its
+    /// physical path). Lighter than the ramp's 0.2: the slow modes of a loose network at low P* have
+    /// frequencies of order `sqrt(P*)` / T0, which the ramp's drag overdamps.
+    pub relaxation_drag: f64,
     /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.
     pub unstable_retries: usize,
 }
@@ -90,6 +94,7 @@ impl Default for StaticParams {
             max_relaxation_time: 32.0,
             handoff: 1e-2,
             relaxation_time_step_factor: 0.5,
+            relaxation_drag: 0.05,
             unstable_retries: 2,
         }
     }
@@ -185,6 +190,7 @@ impl StaticEquilibrator {
                             law: self.law,
                             params: DynamicsParams {
                                 time_step_factor,
+                                drag: self.params.relaxation_drag,
                                 ..self.dynamics
                             },
                             tolerance,
