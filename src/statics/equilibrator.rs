@@ -14,9 +14,10 @@
 //! its time budget with the packing still falling (residual above [`NEWTON_GATE`] times the hand-off) is
 //! continued, longer, without a Newton try: Newton converges only near an equilibrium (from about 1e-2
 //! F1 at P* = 1; the piecewise-smooth friction law, with kinks a few 1e-5 a apart, stops it farther
-//! out). The relaxation runs at its own time step (`relaxation_time_step_factor`, default 0.5 against the
-//! ramp's 0.2): it needs a stable dissipative path to an equilibrium, not the physical one, and it is
-//! most of the solver's cost. A Newton run that moves a disk beyond its pair list's margin is
+//! out). The relaxation runs at its own time step and drag (`relaxation_time_step_factor`, default 0.5
+//! against the ramp's 0.2; `relaxation_drag`, 0.05 against 0.2): it needs a stable dissipative path to an
+//! equilibrium, not the physical one, and it is most of the solver's cost (validation/tradeoff.md). A
+//! Newton run that moves a disk beyond its pair list's margin is
 //! re-referenced and continued.
 //!
 //! Every state that Newton returns is checked with [`super::stability::sparse_stability`] (unless
