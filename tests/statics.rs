@@ -319,16 +319,7 @@ mod newton {
             grains,
             vec![[0.4, 0.5], [0.4 + (0.8 - 3e-5) / 10.0, 0.5]],
         );
-        let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
-        let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
-        assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
-        let s = problem.packing_at(&q);
-        let l = s.cell.branch(s.position[0], s.position[1]);
-        assert_relative_eq!(
-            (l[0] * l[0] + l[1] * l[1]).sqrt() - 0.8,
-            law.rest_gap(),
-            max_relative = 1e-9
-        );
+        newton_bonds_at_the_rest_gap(law, &p, 0.8);
     }
 
     /// A pair exactly at contact (gap 0: 0.25 of an edge of 4 is exactly 1) bonds at the rest gap, as
@@ -343,13 +334,19 @@ mod newton {
         );
         let l = p.cell.branch(p.position[0], p.position[1]);
         assert_eq!((l[0] * l[0] + l[1] * l[1]).sqrt(), 1.0);
-        let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
+        newton_bonds_at_the_rest_gap(law, &p, 1.0);
+    }
+
+    /// Newton on a pair at fixed cell converges to the bonded rest gap beyond contact at `contact`
+    /// (the sum of the radii).
+    fn newton_bonds_at_the_rest_gap(law: LawParams, p: &Packing, contact: f64) {
+        let problem = StaticProblem::new(law, Load::FixedCell, p, 0.05);
         let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
         assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
         let s = problem.packing_at(&q);
         let l = s.cell.branch(s.position[0], s.position[1]);
         assert_relative_eq!(
-            (l[0] * l[0] + l[1] * l[1]).sqrt() - 1.0,
+            (l[0] * l[0] + l[1] * l[1]).sqrt() - contact,
             law.rest_gap(),
             max_relative = 1e-9
         );
