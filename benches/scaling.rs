@@ -75,9 +75,7 @@ fn bench_force(group: &mut Group, id: &str, law: LawParams, packing: &Packing) {
     let mut p = packing.clone();
     let mut list = NeighborList::new(DynamicsParams::default().skin);
     list.build(&mut p, &law).expect("the neighbour list builds");
-    let g = &p.grains;
-    let dt = DynamicsParams::default().time_step_factor
-        / stiffest_frequency(&law, 4.0 * g.min_radius().powi(2), g.min_radius());
+    let dt = DynamicsParams::default().time_step_factor / stiffest_frequency(&law, &p.grains);
     let mut out = ForceState::new(p.len());
     group.bench_function(BenchmarkId::new(id, p.len()), |b| {
         b.iter(|| compute_forces(&law, &p, &mut list, dt, &mut out))

@@ -280,11 +280,7 @@ pub fn step_traces(
     c.equilibrium.max_time = budget;
     // FIRE has no physical time: its budget is the number of dynamics steps in `budget`.
     let g = &start.grains;
-    let omega = crate::model::law::stiffest_frequency(
-        &c.law.params(),
-        4.0 * g.min_radius().powi(2),
-        g.min_radius(),
-    );
+    let omega = crate::model::law::stiffest_frequency(&c.law.params(), g);
     c.fire.max_iterations = (budget * omega / c.dynamics.time_step_factor).ceil() as u64;
     let mut methods: Vec<(&str, Box<dyn Equilibrator>)> = vec![
         ("dynamic ramp", equilibrator(&c, Solver::Dynamic)),

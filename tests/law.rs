@@ -5,7 +5,7 @@ use approx::assert_relative_eq;
 use cohpack::model::forces::{compute_forces, ForceState};
 use cohpack::model::law::{
     adhesive_normal_force, contact_force, distant_normal_force, elastic_normal_force,
-    normal_potential, ContactHistory, LawParams, PairIncrement, Tangent,
+    normal_potential, stiffest_frequency, ContactHistory, LawParams, PairIncrement, Tangent,
 };
 use cohpack::model::neighbors::NeighborList;
 use cohpack::model::{Cell, Grains, Packing};
@@ -341,4 +341,44 @@ fn the_static_pair_jacobian_matches_finite_differences() {
             }
         }
     }
+}
+
+/// `omega_max` of the time step: for the paper's disks a contact between two of the smallest (diameter
+/// a/2, mass m/4), where the rim rotation is the stiffest mode, `sqrt(K_T (2/m_i + 4/m_i)) = sqrt(24 K_T / m)`;
+/// for disks of mass `m` and inertia `m R^2` at any size (the static relaxation's), `sqrt(4 K_T / m)`;
+/// without the tangential spring the normal one, `sqrt(2 K_N / m_i)`.
+#[test]
+fn the_stiffest_frequency_is_the_rim_rotation_of_the_lightest_contact() {
+    let p = law();
+    assert_eq!(p.tangential_stiffness, p.normal_stiffness);
+    let radius = vec![0.5, 0.25, 0.4, 0.3];
+    let physical = Grains::from_radii(radius.clone());
+    let k = p.tangential_stiffness;
+    assert_relative_eq!(
+        stiffest_frequency(&p, &physical),
+        (24.0 * k).sqrt(),
+        max_relative = 1e-14
+    );
+    let inertia: Vec<f64> = radius.iter().map(|r| r * r).collect();
+    let uniform = Grains {
+        mass: vec![1.0; 4],
+        inv_mass: vec![1.0; 4],
+        inv_inertia: inertia.iter().map(|i| 1.0 / i).collect(),
+        inertia,
+        radius,
+    };
+    assert_relative_eq!(
+        stiffest_frequency(&p, &uniform),
+        (4.0 * k).sqrt(),
+        max_relative = 1e-14
+    );
+    let normal_only = LawParams {
+        tangential_stiffness: 0.0,
+        ..p
+    };
+    assert_relative_eq!(
+        stiffest_frequency(&normal_only, &physical),
+        (2.0 * p.normal_stiffness / 0.25).sqrt(),
+        max_relative = 1e-14
+    );
 }

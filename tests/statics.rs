@@ -359,7 +359,9 @@ mod equilibrator {
     use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
     use cohpack::protocol::{Equilibrator, Silent};
     use cohpack::statics::assemble::StaticProblem;
-    use cohpack::statics::equilibrator::{StabilityCheck, StaticEquilibrator, StaticParams};
+    use cohpack::statics::equilibrator::{
+        RelaxationMasses, StabilityCheck, StaticEquilibrator, StaticParams,
+    };
     use cohpack::statics::newton::{solve_increment, NewtonParams, Outcome};
     use cohpack::statics::stability::Verdict;
 
@@ -447,6 +449,30 @@ mod equilibrator {
         assert_eq!(slow.position, fast.position);
         assert_eq!(slow.cell.lengths, fast.cell.lengths);
         assert_eq!(slow_report.steps, fast_report.steps);
+    }
+
+    /// The relaxation's own masses change only its path: the state it returns is an equilibrium of
+    /// the disks with their own masses, which the packing keeps, as with the physical masses.
+    #[test]
+    fn the_relaxation_masses_leave_the_disks_their_own() {
+        let law = LawParams::paper(0.005);
+        let start = super::aggregated(&law);
+        let load = Load::Isotropic { pressure: 0.05 };
+        let run = |masses: RelaxationMasses| {
+            let mut e = equilibrator(law, 1e-6);
+            e.params.relaxation_masses = masses;
+            let mut p = start.clone();
+            let r = e.equilibrate(&mut p, load, &mut Silent).unwrap();
+            (p, r)
+        };
+        let (physical, physical_report) = run(RelaxationMasses::Physical);
+        let (uniform, uniform_report) = run(RelaxationMasses::Uniform);
+        for (p, r) in [(&physical, &physical_report), (&uniform, &uniform_report)] {
+            assert!(r.equilibrium, "{r:?}");
+            assert!(r.counts.relaxations >= 1, "{r:?}");
+            assert_eq!(p.grains, start.grains);
+        }
+        assert_ne!(physical.position, uniform.position);
     }
 
     /// Singular (a free disk: three zero modes) and indefinite (a pair in the attractive range) tangents

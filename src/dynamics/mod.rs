@@ -98,11 +98,7 @@ impl Integrator {
         params: DynamicsParams,
         packing: &mut Packing,
     ) -> Result<Self, DynamicsError> {
-        let omega = stiffest_frequency(
-            &law,
-            4.0 * packing.grains.min_radius().powi(2),
-            packing.grains.min_radius(),
-        );
+        let omega = stiffest_frequency(&law, &packing.grains);
         let mut it = Integrator {
             law,
             params,

@@ -361,19 +361,25 @@ pub fn pair_response(
     })
 }
 
-/// The smallest time scale of the contact law for disks of masses and inertias down to the given ones:
-/// `1/omega_max` with `omega_max` the largest of the normal (`sqrt(K_N/m_ij)`), tangential-rotational
+/// The smallest time scale of the contact law for the given disks: `1/omega_max` with `omega_max` the
+/// largest of the normal (`sqrt(K_N/m_ij)`), tangential-rotational
 /// (`sqrt(K_T (1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j))`) and rolling (`sqrt(K_R (1/I_i + 1/I_j))`)
-/// angular frequencies of one contact between two of the lightest disks.
-pub fn stiffest_frequency(p: &LawParams, min_mass: f64, min_radius: f64) -> f64 {
-    let inertia = 0.5 * min_mass * min_radius * min_radius;
-    let reduced_mass = 0.5 * min_mass;
-    let normal = (p.normal_stiffness / reduced_mass).sqrt();
-    let tangential = (p.tangential_stiffness
-        * (2.0 / min_mass + 2.0 * min_radius * min_radius / inertia))
-        .sqrt();
+/// angular frequencies of one contact, each bounded by the extreme disk of its term (for the
+/// physical disks of [`crate::model::Grains`] that is a contact between two of the smallest, and the
+/// bound is exact).
+pub fn stiffest_frequency(p: &LawParams, grains: &crate::model::Grains) -> f64 {
+    let min_mass = grains.mass.iter().cloned().fold(f64::INFINITY, f64::min);
+    let min_inertia = grains.inertia.iter().cloned().fold(f64::INFINITY, f64::min);
+    let arm = grains
+        .radius
+        .iter()
+        .zip(&grains.inertia)
+        .map(|(r, i)| 2.0 * r * r / i)
+        .fold(0.0, f64::max);
+    let normal = (p.normal_stiffness / (0.5 * min_mass)).sqrt();
+    let tangential = (p.tangential_stiffness * (2.0 / min_mass + arm)).sqrt();
     let rolling = if p.has_rolling() {
-        (p.rolling_stiffness * 2.0 / inertia).sqrt()
+        (p.rolling_stiffness * 2.0 / min_inertia).sqrt()
     } else {
         0.0
     };

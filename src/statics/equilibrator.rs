@@ -15,8 +15,9 @@
 //! continued, longer, without a Newton try: Newton converges only near an equilibrium (from about 1e-2
 //! F1 at P* = 1; the piecewise-smooth friction law, with kinks a few 1e-5 a apart, stops it farther
 //! out). The relaxation runs at its own time step and drag (`relaxation_time_step_factor`, default 0.5
-//! against the ramp's 0.2; `relaxation_drag`, 0.05 against 0.2): it needs a stable dissipative path to an
-//! equilibrium, not the physical one, and it is most of the solver's cost (validation/tradeoff.md). A
+//! against the ramp's 0.2; `relaxation_drag`, 0.05 against 0.2) and with its own masses
+//! ([`RelaxationMasses`], default uniform): it needs a stable dissipative path to an equilibrium, not the
+//! physical one, and it is most of the solver's cost (validation/tradeoff.md). A
 //! Newton run that moves a disk beyond its pair list's margin is
 //! re-referenced and continued.
 //!
@@ -33,7 +34,7 @@ use super::stability::{sparse_stability, StabilityReport, Verdict};
 use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
 use crate::io::config::Config;
 use crate::model::law::stiffest_frequency;
-use crate::model::{LawParams, Load, Packing};
+use crate::model::{Grains, LawParams, Load, Packing};
 use crate::protocol::{
     Equilibrator, EquilibriumReport, Monitor, Progress, SolverCounts, SolverError, StabilitySummary,
 };
@@ -48,6 +49,22 @@ pub enum Relaxation {
     Dynamic,
     /// FIRE 2.0.
     Fire,
+}
+
+/// The masses the dynamic relaxation gives the disks. Equilibrium does not depend on them: only the
+/// path of the relaxation does, and its cost, through the stable time step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RelaxationMasses {
+    /// The disks' own masses `m (d/a)^2` and inertias `m_i d^2 / 8`.
+    Physical,
+    /// Every disk the mass `m` of a disk of diameter `a` and the inertia `m R_i^2`. The contact
+    /// stiffnesses do not depend on the size, so the lightest disks set the time step: with the
+    /// physical masses a contact between two of the smallest disks has `omega_max = sqrt(24 K_T / m)`
+    /// (its rim rotation is the stiffest mode), here `sqrt(4 K_T / m)`, a 2.45 times longer step; the
+    /// mean mass grows only 1.7 times, so the relaxation's dynamics slows by 1.3.
+    #[default]
+    Uniform,
 }
 
 /// Parameters of the static equilibrator (config section `[statics]`).
@@ -80,6 +97,8 @@ pub struct StaticParams {
     /// physical path). Lighter than the ramp's 0.2: the slow modes of a loose network at low P* have
     /// frequencies of order `sqrt(P*)` / T0, which the ramp's drag overdamps.
     pub relaxation_drag: f64,
+    /// The disks' masses in the dynamic relaxation.
+    pub relaxation_masses: RelaxationMasses,
     /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.
     pub unstable_retries: usize,
 }
@@ -96,6 +115,7 @@ impl Default for StaticParams {
             handoff: 1e-2,
             relaxation_time_step_factor: 0.5,
             relaxation_drag: 0.05,
+            relaxation_masses: RelaxationMasses::Uniform,
             unstable_retries: 2,
         }
     }
@@ -200,9 +220,16 @@ impl StaticEquilibrator {
                         }
                         .equilibrate(packing, load, monitor)
                     };
+                let physical = match self.params.relaxation_masses {
+                    RelaxationMasses::Physical => None,
+                    RelaxationMasses::Uniform => {
+                        let uniform = uniform_masses(&packing.grains);
+                        Some(std::mem::replace(&mut packing.grains, uniform))
+                    }
+                };
                 let start = packing.clone();
                 let fast = self.params.relaxation_time_step_factor;
-                match relax(fast, packing, monitor) {
+                let result = match relax(fast, packing, monitor) {
                     Err(SolverError::Dynamics(crate::dynamics::DynamicsError::Unstable {
                         ..
                     })) if fast > self.dynamics.time_step_factor => {
@@ -210,13 +237,16 @@ impl StaticEquilibrator {
                         relax(self.dynamics.time_step_factor, packing, monitor)
                     }
                     result => result,
+                };
+                if let Some(grains) = physical {
+                    packing.grains = grains;
                 }
+                result
             }
             Relaxation::Fire => {
                 // FIRE has no physical time: its budget is the number of dynamics steps in `time`.
                 let g = &packing.grains;
-                let omega =
-                    stiffest_frequency(&self.law, 4.0 * g.min_radius().powi(2), g.min_radius());
+                let omega = stiffest_frequency(&self.law, g);
                 let steps = (time * omega / self.dynamics.time_step_factor).ceil() as u64;
                 let time_before = packing.time;
                 let mut report = FireEquilibrator {
@@ -344,6 +374,19 @@ impl Equilibrator for StaticEquilibrator {
             counts,
             stability: last_stability.as_ref().map(summary),
         })
+    }
+}
+
+/// The disks of [`RelaxationMasses::Uniform`]: the same radii, mass 1 (`m`) and inertia `R_i^2`.
+fn uniform_masses(grains: &Grains) -> Grains {
+    let n = grains.len();
+    let inertia: Vec<f64> = grains.radius.iter().map(|r| r * r).collect();
+    Grains {
+        radius: grains.radius.clone(),
+        mass: vec![1.0; n],
+        inv_mass: vec![1.0; n],
+        inv_inertia: inertia.iter().map(|i| 1.0 / i).collect(),
+        inertia,
     }
 }
 

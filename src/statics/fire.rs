@@ -87,7 +87,7 @@ impl Equilibrator for FireEquilibrator {
         let fp = self.params;
         let g = packing.grains.clone();
         let n = packing.len();
-        let omega = stiffest_frequency(&law, 4.0 * g.min_radius().powi(2), g.min_radius());
+        let omega = stiffest_frequency(&law, &g);
         let unit_dt = self.dynamics.time_step_factor / omega;
         let (dt_max, dt_min) = (fp.dt_max * unit_dt, fp.dt_min * unit_dt);
         let mut dt = fp.dt_start * unit_dt;
