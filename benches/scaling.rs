@@ -6,6 +6,8 @@
 //! - `force-full`, `force-rolling-off`, `force-adhesion-off`: one evaluation of the force loop on the same
 //!   state with the full model, with rolling resistance compiled out, with adhesion compiled out (each
 //!   with its own neighbour list: without adhesion the list is shorter by the pairs within `D0`);
+//! - `force-random-order`: `force-full` on the same state with its disks numbered at random (the
+//!   tiled states are in tile order, near the spatial order that runs now use);
 //! - `neighbour-rebuild`: one Verlet-list rebuild, history carried over;
 //! - `stiffness-assembly`: the residual and the values of the sparse tangent stiffness;
 //! - `factorisation`: the numeric sparse LU of the disks' block of the tangent with disk 0 pinned and a
@@ -150,6 +152,14 @@ fn bench_scaling(c: &mut Criterion) {
             let mut adhesion_off = law;
             adhesion_off.adhesion_force = 0.0;
             bench_force(&mut group, "force-adhesion-off", adhesion_off, &packing);
+            // A fixed pseudo-random numbering (multiplicative: a permutation for odd N / 7919 coprime).
+            let shuffled: Vec<usize> = (0..n).map(|k| (k * 7919 + 17) % n).collect();
+            bench_force(
+                &mut group,
+                "force-random-order",
+                law,
+                &packing.permuted(&shuffled),
+            );
         }
         if wants("neighbour-rebuild") {
             group.throughput(per_call("neighbour-rebuild"));

@@ -69,6 +69,13 @@ pub const COSTS: &[Cost] = &[
         cap: None,
     },
     Cost {
+        id: "force-random-order",
+        what: "force kernel, full model, the same state with its disks numbered at random (as a run without the spatial renumbering of `Packing::spatial_order`; the tiled states are in tile order)",
+        per_call: 1,
+        sizes: &SIZES,
+        cap: None,
+    },
+    Cost {
         id: "neighbour-rebuild",
         what: "Verlet list rebuild (cell lists, history carried over)",
         per_call: 1,

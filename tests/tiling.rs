@@ -1,5 +1,5 @@
-//! A periodic packing tiled 2 x 2 is the same mechanical state: the same forces on every copy of a disk,
-//! the same stress, the same contact history.
+//! A periodic packing tiled 2 x 2, or with its disks renumbered, is the same mechanical state: the same
+//! forces on every copy of a disk, the same stress, the same contact history.
 
 use cohpack::dynamics::{DynamicsParams, Integrator};
 use cohpack::model::stress::stress_tensor;
@@ -44,4 +44,75 @@ fn a_tiled_packing_carries_the_same_forces_and_stress() {
             "stress {sa:?} vs {sb:?}"
         );
     }
+}
+
+/// Renumbering the disks (reversed: every contact's disks swap order, so `Gamma -> -Gamma` is needed;
+/// and in a pseudo-random order) leaves the force and torque on each disk and the stress as they were.
+#[test]
+fn a_renumbered_packing_carries_the_same_forces_and_stress() {
+    let law = LawParams::paper(0.005);
+    let mut rng = rand_pcg::Pcg64::new(21, 0);
+    let mut p = gas::granular_gas(120, 0.36, 0.05, law.range(), &mut rng).unwrap();
+    let params = DynamicsParams::default();
+    aggregate_chunk(&law, &params, &mut p, 60.0, 1.0, 0.0, &mut Silent).unwrap();
+    assert!(p.contacts.iter().any(|c| c.history.rolling_moment != 0.0));
+    let n = p.len();
+    let reversed: Vec<usize> = (0..n).rev().collect();
+    let shuffled: Vec<usize> = (0..n).map(|k| (k * 47 + 11) % n).collect();
+    let a = Integrator::new(law, params, &mut p.clone()).unwrap();
+    for order in [reversed, shuffled] {
+        let q = p.permuted(&order);
+        assert_eq!(q.contacts.len(), p.contacts.len());
+        let b = Integrator::new(law, params, &mut q.clone()).unwrap();
+        for (k, &i) in order.iter().enumerate() {
+            let (fa, fb) = (a.forces.force[i], b.forces.force[k]);
+            let (ta, tb) = (a.forces.torque[i], b.forces.torque[k]);
+            for (x, y) in [(fa[0], fb[0]), (fa[1], fb[1]), (ta, tb)] {
+                assert!(
+                    (x - y).abs() < 1e-12 * (1.0 + x.abs()),
+                    "disk {i}: {x} vs {y}"
+                );
+            }
+        }
+        let (sa, sb) = (stress_tensor(&p, &a.forces), stress_tensor(&q, &b.forces));
+        for k in 0..4 {
+            assert!((sa[k] - sb[k]).abs() < 1e-12 * (1.0 + sa[k].abs()));
+        }
+    }
+}
+
+/// The spatial order gives disks that touch near indices: in a randomly numbered packing of 1920 disks
+/// the two disks of a contact are about N/3 apart in index, in the spatial order a small fraction of N.
+#[test]
+fn the_spatial_order_puts_touching_disks_near_in_index() {
+    let law = LawParams::paper(0.005);
+    let mut rng = rand_pcg::Pcg64::new(21, 0);
+    let mut p = gas::granular_gas(120, 0.36, 0.05, law.range(), &mut rng).unwrap();
+    aggregate_chunk(
+        &law,
+        &DynamicsParams::default(),
+        &mut p,
+        60.0,
+        1.0,
+        0.0,
+        &mut Silent,
+    )
+    .unwrap();
+    let big = p.tiled(4, 4);
+    let n = big.len();
+    let shuffled: Vec<usize> = (0..n).map(|k| (k * 787 + 13) % n).collect();
+    let random = big.permuted(&shuffled);
+    let mean_distance = |q: &cohpack::model::Packing| {
+        q.contacts.iter().map(|c| (c.j - c.i) as f64).sum::<f64>() / q.contacts.len() as f64
+    };
+    let ordered = random.spatially_ordered();
+    let mut seen = random.spatial_order();
+    seen.sort_unstable();
+    assert_eq!(seen, (0..n).collect::<Vec<_>>());
+    let (before, after) = (mean_distance(&random), mean_distance(&ordered));
+    assert!(before > 0.2 * n as f64, "{before}");
+    assert!(
+        after < 0.05 * n as f64,
+        "{after} (random numbering: {before})"
+    );
 }

@@ -213,6 +213,88 @@ impl Packing {
         out
     }
 
+    /// The same packing with its disks renumbered: new disk `k` is old disk `order[k]` (a permutation
+    /// of `0..N`). Every per-disk array is permuted, the contacts are relabelled and sorted again; a
+    /// contact whose disks swap order gets `Gamma -> -Gamma` (the frame flips, `F_T` keeps its value),
+    /// as in [`Packing::tiled`]. Forces, stresses and equilibrium are those of the original, disk by disk.
+    pub fn permuted(&self, order: &[usize]) -> Packing {
+        let n = self.len();
+        assert_eq!(order.len(), n, "a permutation of the {n} disks");
+        let mut new_index = vec![u32::MAX; n];
+        for (k, &old) in order.iter().enumerate() {
+            assert_eq!(
+                new_index[old],
+                u32::MAX,
+                "disk {old} appears twice in the order"
+            );
+            new_index[old] = k as u32;
+        }
+        let pick = |v: &[f64]| -> Vec<f64> { order.iter().map(|&o| v[o]).collect() };
+        let g = &self.grains;
+        let mut contacts: Vec<Contact> = self
+            .contacts
+            .iter()
+            .map(|c| {
+                let (i, j) = (new_index[c.i as usize], new_index[c.j as usize]);
+                let mut history = c.history;
+                if i < j {
+                    Contact { i, j, history }
+                } else {
+                    history.rolling_moment = -history.rolling_moment;
+                    Contact {
+                        i: j,
+                        j: i,
+                        history,
+                    }
+                }
+            })
+            .collect();
+        contacts.sort_by_key(|c| (c.i, c.j));
+        Packing {
+            cell: self.cell,
+            grains: Grains {
+                radius: pick(&g.radius),
+                mass: pick(&g.mass),
+                inertia: pick(&g.inertia),
+                inv_mass: pick(&g.inv_mass),
+                inv_inertia: pick(&g.inv_inertia),
+            },
+            position: order.iter().map(|&o| self.position[o]).collect(),
+            rotation: pick(&self.rotation),
+            velocity: order.iter().map(|&o| self.velocity[o]).collect(),
+            angular_velocity: pick(&self.angular_velocity),
+            strain_rate: self.strain_rate,
+            contacts,
+            time: self.time,
+        }
+    }
+
+    /// A spatial order of the disks: by the Morton (Z-order) index of the bin, about one largest
+    /// diameter wide, that holds the centre (ties keep the present order). Disks near each other in
+    /// the cell get near indices, so the force loop reads their data from the same cache lines: at
+    /// N = 89600 a randomly numbered packing costs about 2 times more per force evaluation
+    /// (`force-random-order` against `force-full` in `benches/scaling.rs`).
+    pub fn spatial_order(&self) -> Vec<usize> {
+        let width = 2.0 * self.grains.max_radius();
+        let bins = |k: usize| ((self.cell.lengths[k] / width).floor() as u64).clamp(1, 1 << 31);
+        let (bx, by) = (bins(0), bins(1));
+        let key = |s: [f64; 2]| {
+            let x = ((wrap_unit(s[0]) * bx as f64) as u64).min(bx - 1);
+            let y = ((wrap_unit(s[1]) * by as f64) as u64).min(by - 1);
+            (0..32).fold(0u64, |m, b| {
+                m | ((x >> b) & 1) << (2 * b) | ((y >> b) & 1) << (2 * b + 1)
+            })
+        };
+        let mut order: Vec<usize> = (0..self.len()).collect();
+        order.sort_by_key(|&i| key(self.position[i]));
+        order
+    }
+
+    /// The packing renumbered in its [`Packing::spatial_order`].
+    pub fn spatially_ordered(&self) -> Packing {
+        self.permuted(&self.spatial_order())
+    }
+
     /// Are all state variables finite?
     pub fn is_finite(&self) -> bool {
         self.cell.lengths.iter().all(|x| x.is_finite() && *x > 0.0)

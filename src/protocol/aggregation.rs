@@ -3,7 +3,10 @@
 //! The gas evolves with the dynamics, no drag and no barostat; every `check_interval` of simulated time
 //! the clusters of bonded disks (`h < D0`) are counted, and the stage ends when there is one. The work is
 //! cut into chunks of `chunk_time`; each chunk starts from the packing alone (a fresh integrator), so a run
-//! resumed from the state saved after any chunk follows the same trajectory bit for bit.
+//! resumed from the state saved after any chunk follows the same trajectory bit for bit. Disks travel far
+//! in the gas, so each chunk ends by renumbering them in their spatial order
+//! ([`Packing::spatial_order`]): the next chunk's force loop, and the consolidation after the last one,
+//! read neighbours' data from nearby memory (a function of the state alone, so resuming keeps the bits).
 
 use crate::dynamics::{DynamicsError, DynamicsParams, Integrator};
 use crate::model::clusters::count_clusters;
@@ -46,6 +49,7 @@ pub fn aggregate_chunk(
         });
     }
     it.store_history(packing);
+    *packing = packing.spatially_ordered();
     Ok(ChunkOutcome {
         clusters,
         steps: it.steps,

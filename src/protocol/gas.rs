@@ -4,7 +4,8 @@
 //! starts inside the adhesion range) by random sequential addition at solid fraction `Phi_I` in a square
 //! cell. Velocities are Maxwellian with equipartition: each component of `v_i` is normal with variance
 //! `V0^2 m / (2 m_i)`, so a disk of diameter `a` has mean quadratic velocity `V0`; the total momentum is
-//! then removed. `V0 = (V0/V*) V*` with `V* = sqrt(2 F0 D0 / m)`, the relative speed at which two disks
+//! then removed, and the disks are renumbered in their spatial order ([`Packing::spatial_order`], for the
+//! force loop's memory access; placement went largest first). `V0 = (V0/V*) V*` with `V* = sqrt(2 F0 D0 / m)`, the relative speed at which two disks
 //! of diameter `a` escape the adhesion well. Angular velocities start at zero.
 
 use crate::model::{Cell, Grains, LawParams, Packing};
@@ -52,7 +53,7 @@ pub fn granular_gas<R: Rng>(
         v[0] -= p[0] / total_mass;
         v[1] -= p[1] / total_mass;
     }
-    Ok(packing)
+    Ok(packing.spatially_ordered())
 }
 
 /// Random sequential addition on a grid of bins (disks in the given order).
