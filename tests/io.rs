@@ -55,6 +55,16 @@ fn out_of_range_and_non_finite_values_are_named() {
     assert!(e.contains("sample") || e.contains("n"), "{e}");
     let e = config_error("[gas]\nsolid_fraction = 0.9\n", &[]);
     assert!(e.contains("gas.solid_fraction"), "{e}");
+    let e = config_error("[statics]\nrelaxation_cell_mass_below = -1\n", &[]);
+    assert!(
+        e.contains("statics.relaxation_cell_mass_below") && e.contains(">= 0"),
+        "{e}"
+    );
+    let e = config_error("[statics]\nrelaxation_masses = \"heavy\"\n", &[]);
+    assert!(
+        e.contains("statics.relaxation_masses") && e.contains("uniform"),
+        "{e}"
+    );
 }
 
 #[test]

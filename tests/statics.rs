@@ -360,7 +360,7 @@ mod equilibrator {
     use cohpack::protocol::{Equilibrator, Silent};
     use cohpack::statics::assemble::StaticProblem;
     use cohpack::statics::equilibrator::{
-        RelaxationMasses, StabilityCheck, StaticEquilibrator, StaticParams,
+        stable_cell_mass, RelaxationMasses, StabilityCheck, StaticEquilibrator, StaticParams,
     };
     use cohpack::statics::newton::{solve_increment, NewtonParams, Outcome};
     use cohpack::statics::stability::Verdict;
@@ -473,6 +473,44 @@ mod equilibrator {
             assert_eq!(p.grains, start.grains);
         }
         assert_ne!(physical.position, uniform.position);
+    }
+
+    /// The relaxation's cell is lighter in proportion to `|P*|` below `relaxation_cell_mass_below`,
+    /// in compression and in tension, down to the lightest cell the time step integrates stably, and the
+    /// dynamics' own otherwise; the packing still reaches equilibrium, by another path than with the
+    /// dynamics' cell mass.
+    #[test]
+    fn the_relaxation_cell_is_lighter_at_low_pressure() {
+        let law = LawParams::paper(0.005);
+        let start = super::aggregated(&law);
+        let big = start.tiled(8, 8);
+        let mut e = equilibrator(law, 1e-6);
+        let m = e.dynamics.cell_mass;
+        let at = |e: &StaticEquilibrator, p: f64, q: &Packing| {
+            e.relaxation_cell_mass(Load::Isotropic { pressure: p }, q)
+        };
+        // The aggregate tiled 8 x 8: the floor is far below the default.
+        let floor = stable_cell_mass(&law, &big);
+        assert!(floor > 0.0 && floor < 0.05 * m, "{floor}");
+        assert_relative_eq!(at(&e, 0.25, &big), 0.25 * m, max_relative = 1e-15);
+        assert_relative_eq!(at(&e, -0.5, &big), 0.5 * m, max_relative = 1e-15);
+        assert_eq!(at(&e, 3.0, &big), m);
+        assert_eq!(at(&e, 1e-6, &big), floor);
+        assert_eq!(e.relaxation_cell_mass(Load::FixedCell, &big), m);
+        e.params.relaxation_cell_mass_below = 0.0;
+        assert_eq!(at(&e, 0.25, &big), m);
+        // A small aggregate: the floor binds.
+        assert!(stable_cell_mass(&law, &start) > 0.05 * m);
+        let load = Load::Isotropic { pressure: 0.05 };
+        let run = |below: f64| {
+            let mut e = equilibrator(law, 1e-6);
+            e.params.relaxation_cell_mass_below = below;
+            let mut p = start.clone();
+            let r = e.equilibrate(&mut p, load, &mut Silent).unwrap();
+            assert!(r.equilibrium && r.counts.relaxations >= 1, "{r:?}");
+            p
+        };
+        assert_ne!(run(0.0).position, run(1.0).position);
     }
 
     /// Singular (a free disk: three zero modes) and indefinite (a pair in the attractive range) tangents

@@ -438,12 +438,15 @@ impl Config {
         ] {
             check(key, value, "a finite number > 0", |x| x > 0.0)?;
         }
-        check(
-            "statics.relaxation_drag",
-            st.relaxation_drag,
-            "a finite number >= 0",
-            |x| x >= 0.0,
-        )?;
+        for (key, value) in [
+            ("statics.relaxation_drag", st.relaxation_drag),
+            (
+                "statics.relaxation_cell_mass_below",
+                st.relaxation_cell_mass_below,
+            ),
+        ] {
+            check(key, value, "a finite number >= 0", |x| x >= 0.0)?;
+        }
         let p = &self.protocol;
         check(
             "protocol.assembly_pressure",

@@ -16,7 +16,8 @@
 //! F1 at P* = 1; the piecewise-smooth friction law, with kinks a few 1e-5 a apart, stops it farther
 //! out). The relaxation runs at its own time step and drag (`relaxation_time_step_factor`, default 0.5
 //! against the ramp's 0.2; `relaxation_drag`, 0.05 against 0.2) and with its own masses
-//! ([`RelaxationMasses`], default uniform): it needs a stable dissipative path to an equilibrium, not the
+//! ([`RelaxationMasses`], default uniform; a cell lighter in proportion to `P*` below
+//! `relaxation_cell_mass_below`): it needs a stable dissipative path to an equilibrium, not the
 //! physical one, and it is most of the solver's cost (validation/tradeoff.md). A
 //! Newton run that moves a disk beyond its pair list's margin is
 //! re-referenced and continued.
@@ -99,6 +100,14 @@ pub struct StaticParams {
     pub relaxation_drag: f64,
     /// The disks' masses in the dynamic relaxation.
     pub relaxation_masses: RelaxationMasses,
+    /// Below this `|P*|` the dynamic relaxation's cell is lighter: its mass is `dynamics.cell_mass`
+    /// times `|P*| / relaxation_cell_mass_below` (0: always `dynamics.cell_mass`). A loose packing under
+    /// a low pressure compacts at the barostat's overdamped rate, `eps_dot = (sigma - sigma_ext) A /
+    /// (M_c L^2 eta_c)`; its stress mismatch is a fraction of `P*`, so with a cell mass in proportion
+    /// to `P*` the collapse runs at the same strain rate at every pressure instead of slowing as
+    /// `P*` falls (validation/tradeoff.md: the first state of the N = 1400 ramp went from 185 to 58 T0 of
+    /// relaxation). Never lighter than [`stable_cell_mass`].
+    pub relaxation_cell_mass_below: f64,
     /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.
     pub unstable_retries: usize,
 }
@@ -116,6 +125,7 @@ impl Default for StaticParams {
             relaxation_time_step_factor: 0.5,
             relaxation_drag: 0.05,
             relaxation_masses: RelaxationMasses::Uniform,
+            relaxation_cell_mass_below: 1.0,
             unstable_retries: 2,
         }
     }
@@ -194,6 +204,21 @@ impl StaticEquilibrator {
         }
     }
 
+    /// The cell mass of the relaxation under `load` ([`StaticParams::relaxation_cell_mass_below`]),
+    /// as a fraction of the total grain mass like `dynamics.cell_mass`, for the disks of `packing` (the
+    /// relaxation's own masses). It is never lighter than [`stable_cell_mass`] nor heavier than
+    /// `dynamics.cell_mass`.
+    pub fn relaxation_cell_mass(&self, load: Load, packing: &Packing) -> f64 {
+        let below = self.params.relaxation_cell_mass_below;
+        let mass = self.dynamics.cell_mass;
+        match load {
+            Load::Isotropic { pressure } if below > 0.0 => (mass * (pressure.abs() / below))
+                .max(stable_cell_mass(&self.law, packing))
+                .min(mass),
+            _ => mass,
+        }
+    }
+
     /// Relax for at most `time` (T0) or until the residual is below `tolerance`.
     fn relax(
         &self,
@@ -205,6 +230,14 @@ impl StaticEquilibrator {
     ) -> Result<EquilibriumReport, SolverError> {
         match self.params.relaxation {
             Relaxation::Dynamic => {
+                let physical = match self.params.relaxation_masses {
+                    RelaxationMasses::Physical => None,
+                    RelaxationMasses::Uniform => {
+                        let uniform = uniform_masses(&packing.grains);
+                        Some(std::mem::replace(&mut packing.grains, uniform))
+                    }
+                };
+                let cell_mass = self.relaxation_cell_mass(load, packing);
                 let relax =
                     |time_step_factor: f64, packing: &mut Packing, monitor: &mut dyn Monitor| {
                         DynamicEquilibrator {
@@ -212,6 +245,7 @@ impl StaticEquilibrator {
                             params: DynamicsParams {
                                 time_step_factor,
                                 drag: self.params.relaxation_drag,
+                                cell_mass,
                                 ..self.dynamics
                             },
                             tolerance,
@@ -220,13 +254,6 @@ impl StaticEquilibrator {
                         }
                         .equilibrate(packing, load, monitor)
                     };
-                let physical = match self.params.relaxation_masses {
-                    RelaxationMasses::Physical => None,
-                    RelaxationMasses::Uniform => {
-                        let uniform = uniform_masses(&packing.grains);
-                        Some(std::mem::replace(&mut packing.grains, uniform))
-                    }
-                };
                 let start = packing.clone();
                 let fast = self.params.relaxation_time_step_factor;
                 let result = match relax(fast, packing, monitor) {
@@ -375,6 +402,29 @@ impl Equilibrator for StaticEquilibrator {
             stability: last_stability.as_ref().map(summary),
         })
     }
+}
+
+/// The lightest cell (a fraction of the total grain mass, as `dynamics.cell_mass`) whose mode the
+/// dynamics' time step integrates stably: its frequency `sqrt(K_cc,k / (M_c L_k^2))` at most the disks'
+/// `omega_max`, with `K_cc,k = (K_N + K_T) sum_c l_k^2` a bound on the affine stiffness of the cell
+/// strain `eps_k` over the present contacts (`l` a contact's branch vector), doubled for the contacts a
+/// collapse adds.
+pub fn stable_cell_mass(law: &LawParams, packing: &Packing) -> f64 {
+    let mut sum = [0.0f64; 2];
+    for c in &packing.contacts {
+        let l = packing.cell.branch(
+            packing.position[c.i as usize],
+            packing.position[c.j as usize],
+        );
+        sum[0] += l[0] * l[0];
+        sum[1] += l[1] * l[1];
+    }
+    let omega = stiffest_frequency(law, &packing.grains);
+    let stiffness = 2.0 * (law.normal_stiffness + law.tangential_stiffness);
+    let total = packing.grains.total_mass();
+    (0..2)
+        .map(|k| stiffness * sum[k] / (omega * omega * packing.cell.lengths[k].powi(2) * total))
+        .fold(0.0, f64::max)
 }
 
 /// The disks of [`RelaxationMasses::Uniform`]: the same radii, mass 1 (`m`) and inertia `R_i^2`.
