@@ -357,7 +357,7 @@ mod equilibrator {
     use approx::assert_relative_eq;
     use cohpack::dynamics::DynamicsParams;
     use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
-    use cohpack::protocol::{Equilibrator, Silent};
+    use cohpack::protocol::{Equilibrator, EquilibriumReport, Silent};
     use cohpack::statics::assemble::StaticProblem;
     use cohpack::statics::equilibrator::{
         stable_cell_mass, RelaxationMasses, StabilityCheck, StaticEquilibrator, StaticParams,
@@ -379,6 +379,21 @@ mod equilibrator {
             check_interval: 200,
             max_time: 500.0,
         }
+    }
+
+    /// `start` equilibrated at P* = 0.05 (tolerance 1e-6) by the equilibrator as `set` leaves it.
+    fn equilibrated(
+        law: LawParams,
+        start: &Packing,
+        set: impl Fn(&mut StaticEquilibrator),
+    ) -> (Packing, EquilibriumReport) {
+        let mut e = equilibrator(law, 1e-6);
+        set(&mut e);
+        let mut p = start.clone();
+        let r = e
+            .equilibrate(&mut p, Load::Isotropic { pressure: 0.05 }, &mut Silent)
+            .unwrap();
+        (p, r)
     }
 
     /// An elastic step is Newton's alone: no relaxation, the analytic spacing, a stable state.
@@ -434,13 +449,10 @@ mod equilibrator {
     fn a_relaxation_that_blows_up_is_rerun_at_the_ramps_time_step() {
         let law = LawParams::paper(0.005);
         let start = super::aggregated(&law);
-        let load = Load::Isotropic { pressure: 0.05 };
         let run = |factor: f64| {
-            let mut e = equilibrator(law, 1e-6);
-            e.params.relaxation_time_step_factor = factor;
-            let mut p = start.clone();
-            let r = e.equilibrate(&mut p, load, &mut Silent).unwrap();
-            (p, r)
+            equilibrated(law, &start, |e| {
+                e.params.relaxation_time_step_factor = factor
+            })
         };
         let (slow, slow_report) = run(DynamicsParams::default().time_step_factor);
         let (fast, fast_report) = run(10.0);
@@ -457,13 +469,8 @@ mod equilibrator {
     fn the_relaxation_masses_leave_the_disks_their_own() {
         let law = LawParams::paper(0.005);
         let start = super::aggregated(&law);
-        let load = Load::Isotropic { pressure: 0.05 };
         let run = |masses: RelaxationMasses| {
-            let mut e = equilibrator(law, 1e-6);
-            e.params.relaxation_masses = masses;
-            let mut p = start.clone();
-            let r = e.equilibrate(&mut p, load, &mut Silent).unwrap();
-            (p, r)
+            equilibrated(law, &start, |e| e.params.relaxation_masses = masses)
         };
         let (physical, physical_report) = run(RelaxationMasses::Physical);
         let (uniform, uniform_report) = run(RelaxationMasses::Uniform);
@@ -501,12 +508,8 @@ mod equilibrator {
         assert_eq!(at(&e, 0.25, &big), m);
         // A small aggregate: the floor binds.
         assert!(stable_cell_mass(&law, &start) > 0.05 * m);
-        let load = Load::Isotropic { pressure: 0.05 };
         let run = |below: f64| {
-            let mut e = equilibrator(law, 1e-6);
-            e.params.relaxation_cell_mass_below = below;
-            let mut p = start.clone();
-            let r = e.equilibrate(&mut p, load, &mut Silent).unwrap();
+            let (p, r) = equilibrated(law, &start, |e| e.params.relaxation_cell_mass_below = below);
             assert!(r.equilibrium && r.counts.relaxations >= 1, "{r:?}");
             p
         };

@@ -7,13 +7,28 @@ use cohpack::model::LawParams;
 use cohpack::protocol::aggregation::aggregate_chunk;
 use cohpack::protocol::{gas, Silent};
 
+/// A gas of 120 disks after 60 T0 of aggregation: contacts with tangential and rolling history.
+fn aggregating_gas(law: &LawParams) -> cohpack::model::Packing {
+    let mut rng = rand_pcg::Pcg64::new(21, 0);
+    let mut p = gas::granular_gas(120, 0.36, 0.05, law.range(), &mut rng).unwrap();
+    aggregate_chunk(
+        law,
+        &DynamicsParams::default(),
+        &mut p,
+        60.0,
+        1.0,
+        0.0,
+        &mut Silent,
+    )
+    .unwrap();
+    p
+}
+
 #[test]
 fn a_tiled_packing_carries_the_same_forces_and_stress() {
     let law = LawParams::paper(0.005);
-    let mut rng = rand_pcg::Pcg64::new(21, 0);
-    let mut p = gas::granular_gas(120, 0.36, 0.05, law.range(), &mut rng).unwrap();
     let params = DynamicsParams::default();
-    aggregate_chunk(&law, &params, &mut p, 60.0, 1.0, 0.0, &mut Silent).unwrap();
+    let p = aggregating_gas(&law);
     assert!(p.contacts.len() > 40, "need contacts with history");
     assert!(p.contacts.iter().any(|c| c.history.tangential_force != 0.0));
     let q = p.tiled(2, 2);
@@ -51,10 +66,8 @@ fn a_tiled_packing_carries_the_same_forces_and_stress() {
 #[test]
 fn a_renumbered_packing_carries_the_same_forces_and_stress() {
     let law = LawParams::paper(0.005);
-    let mut rng = rand_pcg::Pcg64::new(21, 0);
-    let mut p = gas::granular_gas(120, 0.36, 0.05, law.range(), &mut rng).unwrap();
     let params = DynamicsParams::default();
-    aggregate_chunk(&law, &params, &mut p, 60.0, 1.0, 0.0, &mut Silent).unwrap();
+    let p = aggregating_gas(&law);
     assert!(p.contacts.iter().any(|c| c.history.rolling_moment != 0.0));
     let n = p.len();
     let reversed: Vec<usize> = (0..n).rev().collect();
@@ -85,20 +98,7 @@ fn a_renumbered_packing_carries_the_same_forces_and_stress() {
 /// the two disks of a contact are about N/3 apart in index, in the spatial order a small fraction of N.
 #[test]
 fn the_spatial_order_puts_touching_disks_near_in_index() {
-    let law = LawParams::paper(0.005);
-    let mut rng = rand_pcg::Pcg64::new(21, 0);
-    let mut p = gas::granular_gas(120, 0.36, 0.05, law.range(), &mut rng).unwrap();
-    aggregate_chunk(
-        &law,
-        &DynamicsParams::default(),
-        &mut p,
-        60.0,
-        1.0,
-        0.0,
-        &mut Silent,
-    )
-    .unwrap();
-    let big = p.tiled(4, 4);
+    let big = aggregating_gas(&LawParams::paper(0.005)).tiled(4, 4);
     let n = big.len();
     let shuffled: Vec<usize> = (0..n).map(|k| (k * 787 + 13) % n).collect();
     let random = big.permuted(&shuffled);
