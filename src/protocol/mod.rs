@@ -64,6 +64,7 @@ pub struct StabilitySummary {
 #[derive(Clone, Copy, Debug)]
 pub struct Progress {
     pub time: f64,
+    /// Time steps (or iterations) of the reporting solver call so far; a new call starts from zero.
     pub steps: u64,
     /// Largest residual relative to `F1` (NaN when not measured).
     pub relative_residual: f64,

@@ -327,9 +327,11 @@ impl Equilibrator for StaticEquilibrator {
                     let (q, report) = solve_increment(&problem, self.tolerance, &newton);
                     counts.newton_iterations += report.iterations as u64;
                     counts.factorisations += report.factorisations as u64;
+                    // No time steps in a Newton try: the relaxations report their own steps, and a
+                    // monitor that counts the steps since its last update would count them twice.
                     monitor.update(&Progress {
                         time: packing.time - start,
-                        steps,
+                        steps: 0,
                         relative_residual: report.relative_residual,
                         clusters: None,
                     });
