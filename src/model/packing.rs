@@ -17,6 +17,27 @@ pub struct Contact {
     pub history: ContactHistory,
 }
 
+impl Contact {
+    /// The contact of disks `a` and `b` with `history` as seen from `a` to `b`, stored with `i < j`:
+    /// when `a > b` the frame flips, so `Gamma -> -Gamma` while `F_T` keeps its value.
+    fn ordered(a: u32, b: u32, mut history: ContactHistory) -> Contact {
+        if a < b {
+            Contact {
+                i: a,
+                j: b,
+                history,
+            }
+        } else {
+            history.rolling_moment = -history.rolling_moment;
+            Contact {
+                i: b,
+                j: a,
+                history,
+            }
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Packing {
     pub cell: Cell,
@@ -198,14 +219,7 @@ impl Packing {
                     let bj = (b as isize + image[1]).rem_euclid(ny as isize) as usize;
                     let i = (tile(a, b) * n) as u32 + c.i;
                     let j = (tile(aj, bj) * n) as u32 + c.j;
-                    let mut history = c.history;
-                    let (i, j) = if i < j {
-                        (i, j)
-                    } else {
-                        history.rolling_moment = -history.rolling_moment;
-                        (j, i)
-                    };
-                    out.contacts.push(Contact { i, j, history });
+                    out.contacts.push(Contact::ordered(i, j, c.history));
                 }
             }
         }
@@ -234,20 +248,7 @@ impl Packing {
         let mut contacts: Vec<Contact> = self
             .contacts
             .iter()
-            .map(|c| {
-                let (i, j) = (new_index[c.i as usize], new_index[c.j as usize]);
-                let mut history = c.history;
-                if i < j {
-                    Contact { i, j, history }
-                } else {
-                    history.rolling_moment = -history.rolling_moment;
-                    Contact {
-                        i: j,
-                        j: i,
-                        history,
-                    }
-                }
-            })
+            .map(|c| Contact::ordered(new_index[c.i as usize], new_index[c.j as usize], c.history))
             .collect();
         contacts.sort_by_key(|c| (c.i, c.j));
         Packing {
