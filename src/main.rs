@@ -279,6 +279,12 @@ enum Command {
         /// Stem of the report files.
         #[arg(long, short, default_value = "validation/scaling")]
         out: PathBuf,
+        /// How loaded the machine was while the bench ran, written into the report's header.
+        #[arg(
+            long,
+            default_value = "shared with other jobs (other builds and runs were going on)"
+        )]
+        conditions: String,
     },
     /// The peer comparison's cohpack side (validation/peers/run.sh): write the scene (STATE tiled
     /// TILES x TILES, no adhesion, at rest, no history) as a LAMMPS data file and input into OUT, then
@@ -838,9 +844,13 @@ fn main() -> Result<()> {
         Command::Config { config, set } => {
             print!("{}", load_config(&config, &set)?.to_toml());
         }
-        Command::BenchScaling { criterion, out } => {
+        Command::BenchScaling {
+            criterion,
+            out,
+            conditions,
+        } => {
             let scalings = cohpack::benchreport::collect(&criterion)?;
-            let header = scaling_header();
+            let header = scaling_header(&conditions);
             cohpack::benchreport::write_report(&scalings, &out, &header)?;
             print!("{}", cohpack::benchreport::markdown(&scalings, ""));
             println!("wrote {}.{{md,csv,svg,png}}", out.display());
@@ -874,7 +884,7 @@ fn main() -> Result<()> {
 }
 
 /// The header of `validation/scaling.md`: what measured it, on what.
-fn scaling_header() -> String {
+fn scaling_header(conditions: &str) -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| {
@@ -889,8 +899,8 @@ fn scaling_header() -> String {
         "# Cost against N (scaling bench)\n\n\
          Measured by `RAYON_NUM_THREADS=1 cargo bench --bench scaling`, report by \
          `cohpack bench-scaling` (this file, scaling.csv, scaling.svg/.png).\n\n\
-         Machine: {cpu}, {cores} cores shared with other jobs (other builds and runs were going on): \
-         the times are noisy, by tens of per cent, and the exponents' errors combine the scatter about \
+         Machine: {cpu}, {cores} cores, {conditions}. Virtual machines' times are noisy, by \
+         up to tens of per cent, and the exponents' errors combine the scatter about \
          the fit with criterion's 95 % intervals (src/benchreport.rs). Criterion settings are short \
          (10 samples, 3 s of measurement). States: benches/data/rr-p1.json.gz (N = 1400, P* = 1, \
          mu_R = 0.005 a) tiled 1x1, 2x2, 4x4, 8x8.\n"
