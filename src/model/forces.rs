@@ -7,10 +7,11 @@
 //!
 //! Sums run in pair order, so the result depends on the configuration only. With more than one thread
 //! and a large list ([`PARALLEL_PAIRS`]) the loop runs in two passes: the pairs in parallel chunks (each
-//! pair's force and history, [`pair_interaction`]), then each disk gathers its pairs' forces in
+//! pair's force and history, `pair_interaction`), then each disk gathers its pairs' forces in
 //! increasing pair order ([`super::neighbors::NeighborList::incidence`]) and the virial is summed in
 //! pair order: the same operations in the same order as the sequential loop, hence the same bits
-//! whatever the number of threads.
+//! whatever the number of threads. The per-pair buffer costs memory traffic: on the 2-vCPU machine of
+//! `validation/scaling.md` two threads were slower than one (validation/README.md, session 6).
 //!
 //! `ROLLING` and `ADHESION` are compile-time switches: a scene without rolling resistance or adhesion
 //! runs a loop with that physics compiled out.
