@@ -484,8 +484,9 @@ mod equilibrator {
 
     /// The relaxation's cell is lighter in proportion to `|P*|` below `relaxation_cell_mass_below`,
     /// in compression and in tension, down to the lightest cell the time step integrates stably, and the
-    /// dynamics' own otherwise; the packing still reaches equilibrium, by another path than with the
-    /// dynamics' cell mass.
+    /// dynamics' own otherwise; it is used only when the packing starts near its load (a consolidation
+    /// step, not the assembly of a stress-free aggregate), and the packing still reaches equilibrium,
+    /// by another path than with the dynamics' cell mass.
     #[test]
     fn the_relaxation_cell_is_lighter_at_low_pressure() {
         let law = LawParams::paper(0.005);
@@ -508,12 +509,39 @@ mod equilibrator {
         assert_eq!(at(&e, 0.25, &big), m);
         // A small aggregate: the floor binds.
         assert!(stable_cell_mass(&law, &start) > 0.05 * m);
-        let run = |below: f64| {
+        // The aggregate carries no pressure, so its assembly keeps the dynamics' cell: the key changes
+        // nothing there.
+        let assembly = Load::Isotropic { pressure: 0.05 };
+        assert!(!e.starts_near(assembly, &start).unwrap());
+        let assemble = |below: f64| {
             let (p, r) = equilibrated(law, &start, |e| e.params.relaxation_cell_mass_below = below);
             assert!(r.equilibrium && r.counts.relaxations >= 1, "{r:?}");
             p
         };
-        assert_ne!(run(0.0).position, run(1.0).position);
+        let assembled = assemble(1.0);
+        assert_eq!(assemble(0.0).position, assembled.position);
+        // The assembled state shaken (every disk moved by up to 0.02 a, which Newton cannot take) starts
+        // near its load, and the light cell takes another path back to equilibrium.
+        let mut shaken = assembled.clone();
+        let mut rng = rand_pcg::Pcg64::new(3, 0);
+        use rand::RngExt;
+        for s in shaken.position.iter_mut() {
+            for (k, x) in s.iter_mut().enumerate() {
+                *x += rng.random_range(-0.02..0.02) / assembled.cell.lengths[k];
+            }
+        }
+        let step = assembly;
+        assert!(e.starts_near(step, &shaken).unwrap());
+        let assembled = shaken;
+        let consolidate = |below: f64| {
+            let mut e = equilibrator(law, 1e-6);
+            e.params.relaxation_cell_mass_below = below;
+            let mut p = assembled.clone();
+            let r = e.equilibrate(&mut p, step, &mut Silent).unwrap();
+            assert!(r.equilibrium && r.counts.relaxations >= 1, "{r:?}");
+            p
+        };
+        assert_ne!(consolidate(0.0).position, consolidate(1.0).position);
     }
 
     /// Singular (a free disk: three zero modes) and indefinite (a pair in the attractive range) tangents

@@ -17,7 +17,7 @@
 //! out). The relaxation runs at its own time step and drag (`relaxation_time_step_factor`, default 0.5
 //! against the ramp's 0.2; `relaxation_drag`, 0.05 against 0.2) and with its own masses
 //! ([`RelaxationMasses`], default uniform; a cell lighter in proportion to `P*` below
-//! `relaxation_cell_mass_below`): it needs a stable dissipative path to an equilibrium, not the
+//! `relaxation_cell_mass_below`, for a packing that starts near its load): it needs a stable dissipative path to an equilibrium, not the
 //! physical one, and it is most of the solver's cost (validation/tradeoff.md). A
 //! Newton run that moves a disk beyond its pair list's margin is
 //! re-referenced and continued.
@@ -106,7 +106,10 @@ pub struct StaticParams {
     /// (M_c L^2 eta_c)`; its stress mismatch is a fraction of `P*`, so with a cell mass in proportion
     /// to `P*` the collapse runs at the same strain rate at every pressure instead of slowing as
     /// `P*` falls (validation/tradeoff.md: the first state of the N = 1400 ramp went from 185 to 58 T0 of
-    /// relaxation). Never lighter than [`stable_cell_mass`].
+    /// relaxation). Never lighter than [`stable_cell_mass`]. Only for a packing that starts near its
+    /// load ([`StaticEquilibrator::starts_near`]): the assembly of an aggregate (about stress-free under
+    /// P* = 0.01) is one long collapse whose rate sets the density it ends at, and with the light cell
+    /// it ended 0.017 denser than the dynamic ramp's (validation/README.md, session 6).
     pub relaxation_cell_mass_below: f64,
     /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.
     pub unstable_retries: usize,
@@ -219,11 +222,27 @@ impl StaticEquilibrator {
         }
     }
 
-    /// Relax for at most `time` (T0) or until the residual is below `tolerance`.
+    /// Does `packing` start near `load`: an isotropic load whose pressure it already carries at least
+    /// half of (with the sign of the load)? A consolidation or unloading step starts at the last
+    /// state's pressure, a factor 10^(1/8) away; the aggregate under its assembly pressure carries
+    /// about none. Fixed-cell loads have no pressure to approach.
+    pub fn starts_near(&self, load: Load, packing: &Packing) -> Result<bool, SolverError> {
+        let Load::Isotropic { pressure: target } = load else {
+            return Ok(false);
+        };
+        let mut p = packing.clone();
+        let it = Integrator::new(self.law, self.dynamics, &mut p)?;
+        let carried = crate::model::stress::pressure(&it.stress(&p));
+        Ok(carried * target.signum() >= 0.5 * target.abs())
+    }
+
+    /// Relax for at most `time` (T0) or until the residual is below `tolerance`, with the light cell
+    /// of [`StaticParams::relaxation_cell_mass_below`] when `light_cell`.
     fn relax(
         &self,
         packing: &mut Packing,
         load: Load,
+        light_cell: bool,
         tolerance: f64,
         time: f64,
         monitor: &mut dyn Monitor,
@@ -237,7 +256,11 @@ impl StaticEquilibrator {
                         Some(std::mem::replace(&mut packing.grains, uniform))
                     }
                 };
-                let cell_mass = self.relaxation_cell_mass(load, packing);
+                let cell_mass = if light_cell {
+                    self.relaxation_cell_mass(load, packing)
+                } else {
+                    self.dynamics.cell_mass
+                };
                 let relax =
                     |time_step_factor: f64, packing: &mut Packing, monitor: &mut dyn Monitor| {
                         DynamicEquilibrator {
@@ -316,6 +339,7 @@ impl Equilibrator for StaticEquilibrator {
         let mut unstable_left = self.params.unstable_retries;
         let mut last_stability: Option<StabilityReport> = None;
         let newton = self.newton();
+        let light_cell = self.starts_near(load, packing)?;
         let mut try_newton = true;
         loop {
             // Newton from the current state, re-referenced while it keeps moving beyond its margin.
@@ -374,7 +398,7 @@ impl Equilibrator for StaticEquilibrator {
             }
             counts.relaxations += 1;
             let time = relaxation_time.min(self.max_time - (packing.time - start));
-            let r = self.relax(packing, load, handoff, time, monitor)?;
+            let r = self.relax(packing, load, light_cell, handoff, time, monitor)?;
             steps += r.steps;
             // A relaxation with nothing to do at the criterion's own level: the state meets the
             // criterion as the dynamics measures it, yet Newton did not converge from it. No time
