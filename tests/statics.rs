@@ -3,8 +3,6 @@
 
 use cohpack::dynamics::{DynamicsParams, Integrator};
 use cohpack::model::{LawParams, Load, Packing};
-use cohpack::protocol::aggregation::aggregate_chunk;
-use cohpack::protocol::{gas, Silent};
 use cohpack::statics::assemble::StaticProblem;
 use rand::RngExt;
 
@@ -13,18 +11,7 @@ use common::triangular_crystal;
 
 /// A small aggregated packing with contacts, attractive pairs and springs well inside their caps.
 fn aggregated(law: &LawParams) -> Packing {
-    let mut rng = rand_pcg::Pcg64::new(5, 0);
-    let mut p = gas::granular_gas(50, 0.36, 0.05, law.range(), &mut rng).unwrap();
-    aggregate_chunk(
-        law,
-        &DynamicsParams::default(),
-        &mut p,
-        40.0,
-        1.0,
-        0.0,
-        &mut Silent,
-    )
-    .unwrap();
+    let mut p = common::aggregating_gas(law, 50, 5, 40.0);
     for c in &mut p.contacts {
         c.history.tangential_force *= 0.5;
         c.history.rolling_moment *= 0.5;

@@ -4,24 +4,12 @@
 use cohpack::dynamics::{DynamicsParams, Integrator};
 use cohpack::model::stress::stress_tensor;
 use cohpack::model::LawParams;
-use cohpack::protocol::aggregation::aggregate_chunk;
-use cohpack::protocol::{gas, Silent};
+
+mod common;
 
 /// A gas of 120 disks after 60 T0 of aggregation: contacts with tangential and rolling history.
 fn aggregating_gas(law: &LawParams) -> cohpack::model::Packing {
-    let mut rng = rand_pcg::Pcg64::new(21, 0);
-    let mut p = gas::granular_gas(120, 0.36, 0.05, law.range(), &mut rng).unwrap();
-    aggregate_chunk(
-        law,
-        &DynamicsParams::default(),
-        &mut p,
-        60.0,
-        1.0,
-        0.0,
-        &mut Silent,
-    )
-    .unwrap();
-    p
+    common::aggregating_gas(law, 120, 21, 60.0)
 }
 
 #[test]

@@ -1,9 +1,30 @@
 //! What the integration tests share: hand-made packings and small run configurations.
 #![allow(dead_code)] // each test file uses a part of it
 
+use cohpack::dynamics::DynamicsParams;
 use cohpack::io::config::Config;
-use cohpack::model::Packing;
+use cohpack::model::{LawParams, Packing};
+use cohpack::protocol::aggregation::aggregate_chunk;
+use cohpack::protocol::{gas, Silent};
 use cohpack::run::RunOptions;
+
+/// A gas of `n` disks (solid fraction 0.36, speed 0.05, RNG stream `seed`) after `time` T0 of ballistic
+/// aggregation: contacts with tangential and rolling history, attractive pairs.
+pub fn aggregating_gas(law: &LawParams, n: usize, seed: u128, time: f64) -> Packing {
+    let mut rng = rand_pcg::Pcg64::new(seed, 0);
+    let mut p = gas::granular_gas(n, 0.36, 0.05, law.range(), &mut rng).unwrap();
+    aggregate_chunk(
+        law,
+        &DynamicsParams::default(),
+        &mut p,
+        time,
+        1.0,
+        0.0,
+        &mut Silent,
+    )
+    .unwrap();
+    p
+}
 
 /// Disks of radius `radius` on a triangular lattice of `nx` by `ny` sites with the given spacing (`ny`
 /// even for a periodic lattice).
