@@ -9,7 +9,8 @@
 #   `--set sample.seed=2` for another ensemble. An interrupted data set continues where it stopped when run
 #   again with the same WORK_DIR and options (each part resumes from its checkpoint; finished parts are kept).
 # Writes WORK_DIR/paper-{rr,norr}-{1400,5600,10976} (the parts), WORK_DIR/paper-{rr,norr} (the merged
-# ensembles; table2 analyses each into its analysis/), WORK_DIR/table2.md and WORK_DIR/timing.csv (the wall time of every step).
+# ensembles; table2 analyses each into its analysis/), WORK_DIR/table2.md and WORK_DIR/timing.csv (the
+# wall time of every step).
 # Samples of a part run in parallel where cores allow. Cost: hours on 2 cores (validation/README.md).
 # FIG3_PARTS="N:SAMPLES ..." replaces the parts (default "1400:5 5600:4 10976:1"), for a quick try of the chain.
 set -euo pipefail

@@ -17,8 +17,9 @@
 //! out). The relaxation runs at its own time step and drag (`relaxation_time_step_factor`, default 0.5
 //! against the ramp's 0.2; `relaxation_drag`, 0.05 against 0.2) and with its own masses
 //! ([`RelaxationMasses`], default uniform; a cell lighter in proportion to `P*` below
-//! `relaxation_cell_mass_below`, for a packing that starts near its load): it needs a stable dissipative path to an equilibrium, not the
-//! physical one, and it is most of the solver's cost (validation/tradeoff.md). A
+//! `relaxation_cell_mass_below`, for a packing that starts near its load): it needs a stable
+//! dissipative path to an equilibrium, not the physical one, and it is most of the solver's cost
+//! (validation/tradeoff.md). A
 //! Newton run that moves a disk beyond its pair list's margin is
 //! re-referenced and continued.
 //!
@@ -35,6 +36,7 @@ use super::stability::{sparse_stability, StabilityReport, Verdict};
 use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
 use crate::io::config::Config;
 use crate::model::law::stiffest_frequency;
+use crate::model::stress::pressure;
 use crate::model::{Grains, LawParams, Load, Packing};
 use crate::protocol::{
     Equilibrator, EquilibriumReport, Monitor, Progress, SolverCounts, SolverError, StabilitySummary,
@@ -232,7 +234,7 @@ impl StaticEquilibrator {
         };
         let mut p = packing.clone();
         let it = Integrator::new(self.law, self.dynamics, &mut p)?;
-        let carried = crate::model::stress::pressure(&it.stress(&p));
+        let carried = pressure(&it.stress(&p));
         Ok(carried * target.signum() >= 0.5 * target.abs())
     }
 
@@ -422,7 +424,7 @@ impl Equilibrator for StaticEquilibrator {
             equilibrium: residuals.is_equilibrium(self.tolerance),
             steps,
             simulated_time: packing.time - start,
-            pressure: crate::model::stress::pressure(&it.stress(packing)),
+            pressure: pressure(&it.stress(packing)),
             contacts: it.forces.contacts,
             counts,
             stability: last_stability.as_ref().map(summary),
