@@ -383,6 +383,47 @@ mod equilibrator {
         (p, r)
     }
 
+    /// A relaxation measures a moving packing with its own (uniform) masses, the report with the disks'
+    /// own; the dashpots differ between the two. A bonded pair of small disks is set moving so that its
+    /// net force meets the criterion with the relaxation's masses (a dashpot twice as strong: `m_ij`
+    /// four times larger) and fails it with the disks' own. With Newton switched off, the equilibrator
+    /// must relax on until the state meets the criterion as the report measures it.
+    #[test]
+    fn a_relaxed_state_meets_the_criterion_with_the_disks_own_masses() {
+        use cohpack::dynamics::Integrator;
+        let law = LawParams::paper(0.005);
+        let tolerance = 1e-4;
+        let gap = law.rest_gap() + 4e-4 / law.normal_stiffness;
+        let at_rest = Packing::at_rest(
+            Cell::square(10.0),
+            Grains::from_radii(vec![0.25, 0.25]),
+            vec![[0.4, 0.5], [0.4 + (0.5 + gap) / 10.0, 0.5]],
+        );
+        // Net force on disk 1 against its speed along the line of centres (affine: elastic + dashpot).
+        let force_at = |v: f64| {
+            let mut q = at_rest.clone();
+            q.velocity = vec![[-0.5 * v, 0.0], [0.5 * v, 0.0]];
+            let it = Integrator::new(law, DynamicsParams::default(), &mut q).unwrap();
+            it.forces.force[1][0]
+        };
+        let elastic = force_at(0.0);
+        let dashpot = force_at(1e-3) - elastic;
+        assert!(elastic.abs() > 2.0 * tolerance, "{elastic}");
+        // With the relaxation's masses the dashpot is twice as strong: cancel 90 % of the elastic force
+        // there, which leaves 55 % of it with the disks' own.
+        let v = -0.45 * elastic / dashpot * 1e-3;
+        let mut p = at_rest.clone();
+        p.velocity = vec![[-0.5 * v, 0.0], [0.5 * v, 0.0]];
+        let own = force_at(v).abs();
+        assert!(own > tolerance && 0.4 * own < tolerance, "{own}");
+        let mut e = equilibrator(law, tolerance);
+        e.params.newton_iterations = 0;
+        e.stability = None;
+        let r = e.equilibrate(&mut p, Load::FixedCell, &mut Silent).unwrap();
+        assert!(r.equilibrium, "{r:?}");
+        assert!(r.steps > 0, "the pair must be relaxed on: {r:?}");
+    }
+
     /// An elastic step is Newton's alone: no relaxation, the analytic spacing, a stable state.
     #[test]
     fn a_crystal_is_compressed_by_newton_alone() {

@@ -10,7 +10,10 @@
 //! rearrangement: the dynamics with the drag (default, the fastest measured) or FIRE, both on the same
 //! force law and both updating the contact history along their path. The relaxation is stopped early,
 //! as soon as its residual is below a hand-off level, and Newton is tried again from there, re-referenced;
-//! each failed try lowers the hand-off level and lengthens the next relaxation. A relaxation that ends on
+//! each failed try lowers the hand-off level and lengthens the next relaxation, down to the criterion
+//! itself. A relaxed state is returned only if it meets the criterion with the disks' own masses, as the
+//! report measures it: the relaxation gives the disks its own, and the dashpots of a packing still in
+//! motion depend on them (if not, it relaxes on to a lower level). A relaxation that ends on
 //! its time budget with the packing still falling (residual above [`NEWTON_GATE`] times the hand-off) is
 //! continued, longer, without a Newton try: Newton converges only near an equilibrium (from about 1e-2
 //! F1 at P* = 1; the piecewise-smooth friction law, with kinks a few 1e-5 a apart, stops it farther
@@ -238,6 +241,14 @@ impl StaticEquilibrator {
         Ok(carried * target.signum() >= 0.5 * target.abs())
     }
 
+    /// Does `packing` meet the criterion under `load` as the report measures it: with the disks' own
+    /// masses, the dashpots acting on the velocities it has?
+    fn meets_criterion(&self, packing: &Packing, load: Load) -> Result<bool, SolverError> {
+        let mut p = packing.clone();
+        let it = Integrator::new(self.law, self.dynamics, &mut p)?;
+        Ok(it.residuals(&p, &load).is_equilibrium(self.tolerance))
+    }
+
     /// Relax for at most `time` (T0) or until the residual is below `tolerance`, with the light cell
     /// of [`StaticParams::relaxation_cell_mass_below`] when `light_cell`.
     fn relax(
@@ -338,6 +349,9 @@ impl Equilibrator for StaticEquilibrator {
         let mut steps = 0u64;
         let mut relaxation_time = self.params.relaxation_time;
         let mut handoff = self.params.handoff.max(self.tolerance);
+        // The lowest hand-off level: the criterion itself, lowered when a relaxation meets it with its
+        // own masses but not with the disks' (below).
+        let mut floor = self.tolerance;
         let mut unstable_left = self.params.unstable_retries;
         let mut last_stability: Option<StabilityReport> = None;
         let newton = self.newton();
@@ -402,18 +416,26 @@ impl Equilibrator for StaticEquilibrator {
             let time = relaxation_time.min(self.max_time - (packing.time - start));
             let r = self.relax(packing, load, light_cell, handoff, time, monitor)?;
             steps += r.steps;
-            // A relaxation with nothing to do at the criterion's own level: the state meets the
-            // criterion as the dynamics measures it, yet Newton did not converge from it. No time
-            // passes in this loop then, so it would never end: stop here (the report measures it).
-            if r.steps == 0 && handoff <= self.tolerance {
-                break;
+            // A relaxation with nothing to do at the lowest level: the state meets the criterion as
+            // the relaxation measures it, yet Newton did not converge from it. No time passes in this
+            // loop then, so it would never end: stop here if the state meets the criterion as the
+            // report measures it too. The two differ for a packing still in motion: the relaxation
+            // gives the disks its own masses, and the dashpots, so the net forces, depend on them. If
+            // not, relax on to a level twice lower, down to 1/64 of the tolerance.
+            if r.steps == 0 && handoff <= floor {
+                if floor <= self.tolerance / 64.0 || self.meets_criterion(packing, load)? {
+                    break;
+                }
+                floor *= 0.5;
+                handoff = floor;
+                continue;
             }
             relaxation_time = (2.0 * relaxation_time).min(self.params.max_relaxation_time);
             // Still falling at the end of its budget: relax on, longer, before any Newton try.
             try_newton = r.residuals.relative() <= NEWTON_GATE * handoff
                 || relaxation_time >= self.params.max_relaxation_time;
             if try_newton {
-                handoff = (0.25 * handoff).max(self.tolerance);
+                handoff = (0.25 * handoff).max(floor);
             }
         }
         // The final state, measured as the dynamics measures it.
