@@ -521,6 +521,7 @@ mod equilibrator {
         let start = super::aggregated(&law);
         let big = start.tiled(8, 8);
         let mut e = equilibrator(law, 1e-6);
+        e.params.relaxation_cell_mass_below = 1.0;
         let m = e.dynamics.cell_mass;
         let at = |e: &StaticEquilibrator, p: f64, q: &Packing| {
             e.relaxation_cell_mass(Load::Isotropic { pressure: p }, q)

@@ -17,12 +17,15 @@
 //! its time budget with the packing still falling (residual above [`NEWTON_GATE`] times the hand-off) is
 //! continued, longer, without a Newton try: Newton converges only near an equilibrium (from about 1e-2
 //! F1 at P* = 1; the piecewise-smooth friction law, with kinks a few 1e-5 a apart, stops it farther
-//! out). The relaxation runs at its own time step and drag (`relaxation_time_step_factor`, default 0.5
-//! against the ramp's 0.2; `relaxation_drag`, 0.05 against 0.2) and with its own masses
-//! ([`RelaxationMasses`], default uniform; a cell lighter in proportion to `P*` below
-//! `relaxation_cell_mass_below`, for a packing that starts near its load): it needs a stable
-//! dissipative path to an equilibrium, not the physical one, and it is most of the solver's cost
-//! (validation/tradeoff.md). A
+//! out). The relaxation runs at its own time step (`relaxation_time_step_factor`, default 0.5 against
+//! the ramp's 0.2) and with its own masses ([`RelaxationMasses`], default uniform), which cut the cost
+//! of the path. Its drag and its cell are the dynamics' by default (`relaxation_drag` 0.2,
+//! `relaxation_cell_mass_below` 0), and with them the static curves agree with the dynamic ramp's
+//! within the errors of 5-sample ensembles, with and without rolling resistance: a collapse ends
+//! where the dissipation stops it, and a lighter drag (0.05) or a cell lighter at low `P*` made the
+//! static curves denser than the dynamic ramp's, by +0.015 on average and +0.03 to +0.06 in regime II
+//! without rolling resistance (validation/README.md, session 7). The relaxation is most of the
+//! solver's cost (validation/tradeoff.md). A
 //! Newton run that moves a disk beyond its pair list's margin is
 //! re-referenced and continued.
 //!
@@ -99,9 +102,12 @@ pub struct StaticParams {
     /// below about 0.8 at z = 6 ([`crate::dynamics`]); a relaxation that blows up is run again from its
     /// start at the ramp's factor.
     pub relaxation_time_step_factor: f64,
-    /// Global drag rate `gamma` (1/T0) of the dynamic relaxation (the ramp's `dynamics.drag` is for its
-    /// physical path). Lighter than the ramp's 0.2: the slow modes of a loose network at low P* have
-    /// frequencies of order `sqrt(P*)` / T0, which the ramp's drag overdamps.
+    /// Global drag rate `gamma` (1/T0) of the dynamic relaxation; by default the ramp's `dynamics.drag`
+    /// (0.2). A lighter drag relaxes faster (the slow modes of a loose network at low P* have
+    /// frequencies of order `sqrt(P*)` / T0, which 0.2 overdamps; 0.05 took 1.7 times fewer steps
+    /// over the N = 1400 ramps), but a collapse with less dissipation goes further: with 0.05 the
+    /// static curves without rolling resistance were 0.015 denser than the dynamic ramp's on average
+    /// (validation/README.md, session 7).
     pub relaxation_drag: f64,
     /// The disks' masses in the dynamic relaxation.
     pub relaxation_masses: RelaxationMasses,
@@ -114,7 +120,9 @@ pub struct StaticParams {
     /// relaxation). Never lighter than [`stable_cell_mass`]. Only for a packing that starts near its
     /// load ([`StaticEquilibrator::starts_near`]): the assembly of an aggregate (about stress-free under
     /// P* = 0.01) is one long collapse whose rate sets the density it ends at, and with the light cell
-    /// it ended 0.017 denser than the dynamic ramp's (validation/README.md, session 6).
+    /// it ended 0.017 denser than the dynamic ramp's (validation/README.md, session 6). Off by default
+    /// since session 7: the consolidation steps' collapses, too, end denser with it (+0.007 on average
+    /// over the ramps without rolling resistance, validation/README.md).
     pub relaxation_cell_mass_below: f64,
     /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.
     pub unstable_retries: usize,
@@ -131,9 +139,9 @@ impl Default for StaticParams {
             max_relaxation_time: 32.0,
             handoff: 1e-2,
             relaxation_time_step_factor: 0.5,
-            relaxation_drag: 0.05,
+            relaxation_drag: 0.2,
             relaxation_masses: RelaxationMasses::Uniform,
-            relaxation_cell_mass_below: 1.0,
+            relaxation_cell_mass_below: 0.0,
             unstable_retries: 2,
         }
     }
