@@ -243,8 +243,7 @@ impl StaticEquilibrator {
         let Load::Isotropic { pressure: target } = load else {
             return Ok(false);
         };
-        let mut p = packing.clone();
-        let it = Integrator::new(self.law, self.dynamics, &mut p)?;
+        let (it, p) = self.measured(packing)?;
         let carried = pressure(&it.stress(&p));
         Ok(carried * target.signum() >= 0.5 * target.abs())
     }
@@ -252,9 +251,15 @@ impl StaticEquilibrator {
     /// Does `packing` meet the criterion under `load` as the report measures it: with the disks' own
     /// masses, the dashpots acting on the velocities it has?
     fn meets_criterion(&self, packing: &Packing, load: Load) -> Result<bool, SolverError> {
+        let (it, p) = self.measured(packing)?;
+        Ok(it.residuals(&p, &load).is_equilibrium(self.tolerance))
+    }
+
+    /// A copy of `packing` and the dynamics' forces on it, for measuring it without touching it.
+    fn measured(&self, packing: &Packing) -> Result<(Integrator, Packing), SolverError> {
         let mut p = packing.clone();
         let it = Integrator::new(self.law, self.dynamics, &mut p)?;
-        Ok(it.residuals(&p, &load).is_equilibrium(self.tolerance))
+        Ok((it, p))
     }
 
     /// Relax for at most `time` (T0) or until the residual is below `tolerance`, with the light cell
