@@ -526,8 +526,9 @@ mod equilibrator {
         let at = |e: &StaticEquilibrator, p: f64, q: &Packing| {
             e.relaxation_cell_mass(Load::Isotropic { pressure: p }, q)
         };
-        // The aggregate tiled 8 x 8: the floor is far below the default.
+        // The floor is intensive, like the cell mass: the aggregate tiled 8 x 8 has the same.
         let floor = stable_cell_mass(&law, &big);
+        assert_relative_eq!(floor, stable_cell_mass(&law, &start), max_relative = 1e-9);
         assert!(floor > 0.0 && floor < 0.05 * m, "{floor}");
         assert_relative_eq!(at(&e, 0.25, &big), 0.25 * m, max_relative = 1e-15);
         assert_relative_eq!(at(&e, -0.5, &big), 0.5 * m, max_relative = 1e-15);
@@ -536,8 +537,6 @@ mod equilibrator {
         assert_eq!(e.relaxation_cell_mass(Load::FixedCell, &big), m);
         e.params.relaxation_cell_mass_below = 0.0;
         assert_eq!(at(&e, 0.25, &big), m);
-        // A small aggregate: the floor binds.
-        assert!(stable_cell_mass(&law, &start) > 0.05 * m);
         // The aggregate carries no pressure, so its assembly keeps the dynamics' cell: the key changes
         // nothing there.
         let assembly = Load::Isotropic { pressure: 0.05 };

@@ -104,3 +104,39 @@ fn the_spatial_order_puts_touching_disks_near_in_index() {
         "{after} (random numbering: {before})"
     );
 }
+
+/// The barostat is intensive: under the same imposed pressure the 2 x 2 tiled packing strains exactly
+/// as the original (the same `eps_k`, cell edges twice as long), because the cell mass is counted in mean
+/// disk masses and not in the total grain mass. With a cell mass in proportion to N the tiled cell would
+/// creep four times slower.
+#[test]
+fn a_tiled_packing_strains_like_the_original_under_the_barostat() {
+    let law = LawParams::paper(0.005);
+    let params = DynamicsParams::default();
+    let mut p = aggregating_gas(&law);
+    let mut q = p.tiled(2, 2);
+    let load = cohpack::model::Load::Isotropic { pressure: 0.05 };
+    let mut a = Integrator::new(law, params, &mut p).unwrap();
+    let mut b = Integrator::new(law, params, &mut q).unwrap();
+    for _ in 0..20 {
+        a.run(&mut p, &load, params.drag, 100).unwrap();
+        b.run(&mut q, &load, params.drag, 100).unwrap();
+    }
+    assert!(
+        p.strain_rate[0].abs() > 1e-4 && p.strain_rate[1].abs() > 1e-4,
+        "the cell must be moving: {:?}",
+        p.strain_rate
+    );
+    for k in 0..2 {
+        let (ea, eb) = (p.strain_rate[k], q.strain_rate[k]);
+        assert!(
+            (ea - eb).abs() < 1e-6 * ea.abs(),
+            "strain rate {k}: {ea:e} against {eb:e} tiled"
+        );
+        let (la, lb) = (p.cell.lengths[k], q.cell.lengths[k]);
+        assert!(
+            (2.0 * la - lb).abs() < 1e-9 * lb,
+            "edge {k}: {la} against {lb} tiled"
+        );
+    }
+}

@@ -32,8 +32,8 @@ variant rr-zeta0.2 --set law.zeta=0.2
 variant rr-zeta0.9 --set law.zeta=0.9
 variant rr-v0-0.3 --set gas.v0_over_vstar=0.3
 variant rr-v0-3 --set gas.v0_over_vstar=3
-variant rr-cellmass0.001 --set dynamics.cell_mass=0.001
-variant rr-cellmass0.1 --set dynamics.cell_mass=0.1
+variant rr-cellmass0.4 --set dynamics.cell_mass=0.4
+variant rr-cellmass40 --set dynamics.cell_mass=40
 variant rr-drag0.05 --set dynamics.drag=0.05
 variant rr-drag1 --set dynamics.drag=1
 for seed in 1 2 3; do variant "norr-seed$seed" --set law.mu_r=0 --set "sample.seed=$seed"; done

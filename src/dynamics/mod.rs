@@ -10,7 +10,13 @@
 //!   `ds_i/dt = diag(L)^-1 v_i`; `gamma` is an optional global drag rate (zero during aggregation);
 //! - the cell (an adapted Parrinello-Rahman equation for each edge):
 //!   `d eps_k / dt = (sigma_kk - sigma_ext) A / (M_c L_k^2) - eta_c eps_k`, with `M_c` the cell mass
-//!   (`cell_mass` times the total grain mass) and `eta_c` a damping rate; `|eps_k| <= 0.05 / T0`.
+//!   (`cell_mass` times the mean disk mass, [`DynamicsParams::cell_inertia`]) and `eta_c` a damping
+//!   rate; `|eps_k| <= 0.05 / T0`. `A / L_k^2` is the cell's aspect ratio, so with an `M_c` that does
+//!   not grow with `N` the cell's response to a stress mismatch (its overdamped creep
+//!   `eps_k = (sigma_kk - sigma_ext) A / (M_c L_k^2 eta_c)`, its own frequency against the packing's
+//!   bulk stiffness) is the same at every system size. The cell strains every disk affinely at once,
+//!   so what sets how quasi-static a collapse is is the strain rate against the grains' own time
+//!   scales (an inertial number), not a sound crossing time of the cell.
 //! - or, for the smooth tension test (MODEL.md section 7.6, [`Integrator::run_at_strain_rate`]), an
 //!   imposed strain rate: `eps_1 = eps_2 = eps_dot`, i.e. `dL_k/dt = eps_dot L_k` on both edges, with no
 //!   barostat and no cap (the caller chooses a small rate); the stress is then measured, not controlled.
@@ -36,7 +42,8 @@ pub struct DynamicsParams {
     pub time_step_factor: f64,
     /// Global drag rate `gamma` (1/T0) while seeking equilibrium under load.
     pub drag: f64,
-    /// Cell mass `M_c` in units of the total grain mass.
+    /// Cell mass `M_c` in units of the mean disk mass (intensive: the same barostat at every `N`;
+    /// 14 is 0.01 of the grain mass of N = 1400 disks, the value the ensembles were validated with).
     pub cell_mass: f64,
     /// Cell damping rate `eta_c` (1/T0).
     pub cell_damping: f64,
@@ -46,12 +53,19 @@ pub struct DynamicsParams {
     pub skin: f64,
 }
 
+impl DynamicsParams {
+    /// The cell mass `M_c` for the disks `grains`: `cell_mass` times their mean mass.
+    pub fn cell_inertia(&self, grains: &crate::model::Grains) -> f64 {
+        self.cell_mass * grains.total_mass() / grains.len().max(1) as f64
+    }
+}
+
 impl Default for DynamicsParams {
     fn default() -> Self {
         DynamicsParams {
             time_step_factor: 0.2,
             drag: 0.2,
-            cell_mass: 0.01,
+            cell_mass: 14.0,
             cell_damping: 1.0,
             max_strain_rate: 0.05,
             skin: 0.1,
@@ -233,7 +247,7 @@ impl Integrator {
         let dt = self.dt;
         let half = 0.5 * dt;
         let cap = self.params.max_strain_rate;
-        let cell_mass = self.params.cell_mass * p.grains.total_mass();
+        let cell_mass = self.params.cell_inertia(&p.grains);
         let cell_damping = self.params.cell_damping;
         for _ in 0..n {
             // First kick with the forces of the last evaluation.

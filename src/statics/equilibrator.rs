@@ -221,7 +221,7 @@ impl StaticEquilibrator {
     }
 
     /// The cell mass of the relaxation under `load` ([`StaticParams::relaxation_cell_mass_below`]),
-    /// as a fraction of the total grain mass like `dynamics.cell_mass`, for the disks of `packing` (the
+    /// in units of the mean disk mass like `dynamics.cell_mass`, for the disks of `packing` (the
     /// relaxation's own masses). It is never lighter than [`stable_cell_mass`] nor heavier than
     /// `dynamics.cell_mass`.
     pub fn relaxation_cell_mass(&self, load: Load, packing: &Packing) -> f64 {
@@ -467,7 +467,7 @@ impl Equilibrator for StaticEquilibrator {
     }
 }
 
-/// The lightest cell (a fraction of the total grain mass, as `dynamics.cell_mass`) whose mode the
+/// The lightest cell (in units of the mean disk mass, as `dynamics.cell_mass`) whose mode the
 /// dynamics' time step integrates stably: its frequency `sqrt(K_cc,k / (M_c L_k^2))` at most the disks'
 /// `omega_max`, with `K_cc,k = (K_N + K_T) sum_c l_k^2` a bound on the affine stiffness of the cell
 /// strain `eps_k` over the present contacts (`l` a contact's branch vector), doubled for the contacts a
@@ -484,9 +484,9 @@ pub fn stable_cell_mass(law: &LawParams, packing: &Packing) -> f64 {
     }
     let omega = stiffest_frequency(law, &packing.grains);
     let stiffness = 2.0 * (law.normal_stiffness + law.tangential_stiffness);
-    let total = packing.grains.total_mass();
+    let mean = packing.grains.total_mass() / packing.len().max(1) as f64;
     (0..2)
-        .map(|k| stiffness * sum[k] / (omega * omega * packing.cell.lengths[k].powi(2) * total))
+        .map(|k| stiffness * sum[k] / (omega * omega * packing.cell.lengths[k].powi(2) * mean))
         .fold(0.0, f64::max)
 }
 

@@ -94,7 +94,7 @@ impl Equilibrator for FireEquilibrator {
         let mut alpha = fp.alpha_start;
         let mut positive = 0u32;
         let target = load.target_stress();
-        let cell_mass = self.dynamics.cell_mass * g.total_mass();
+        let cell_mass = self.dynamics.cell_inertia(&g);
 
         packing.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
         packing.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
