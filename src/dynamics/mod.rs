@@ -56,7 +56,7 @@ pub struct DynamicsParams {
 impl DynamicsParams {
     /// The cell mass `M_c` for the disks `grains`: `cell_mass` times their mean mass.
     pub fn cell_inertia(&self, grains: &crate::model::Grains) -> f64 {
-        self.cell_mass * grains.total_mass() / grains.len().max(1) as f64
+        self.cell_mass * grains.mean_mass()
     }
 }
 

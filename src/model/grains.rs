@@ -61,6 +61,11 @@ impl Grains {
         self.mass.iter().sum()
     }
 
+    /// Mean disk mass (the unit of `dynamics.cell_mass`); 0 for no disks.
+    pub fn mean_mass(&self) -> f64 {
+        self.total_mass() / self.len().max(1) as f64
+    }
+
     pub fn max_radius(&self) -> f64 {
         self.radius.iter().cloned().fold(0.0, f64::max)
     }

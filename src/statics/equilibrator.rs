@@ -484,7 +484,7 @@ pub fn stable_cell_mass(law: &LawParams, packing: &Packing) -> f64 {
     }
     let omega = stiffest_frequency(law, &packing.grains);
     let stiffness = 2.0 * (law.normal_stiffness + law.tangential_stiffness);
-    let mean = packing.grains.total_mass() / packing.len().max(1) as f64;
+    let mean = packing.grains.mean_mass();
     (0..2)
         .map(|k| stiffness * sum[k] / (omega * omega * packing.cell.lengths[k].powi(2) * mean))
         .fold(0.0, f64::max)
