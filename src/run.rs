@@ -391,7 +391,7 @@ fn run_sample_prefixed(
             let t0 = Instant::now();
             let outcome = aggregate_chunk(
                 &law,
-                &config.dynamics,
+                &a.dynamics(&config.dynamics),
                 &mut packing,
                 a.checkpoint_interval,
                 a.check_interval,

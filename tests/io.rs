@@ -49,6 +49,11 @@ fn out_of_range_and_non_finite_values_are_named() {
     assert!(e.contains("law.k_n") && e.contains("NaN"), "{e}");
     let e = config_error("[dynamics]\ntime_step_factor = inf\n", &[]);
     assert!(e.contains("dynamics.time_step_factor"), "{e}");
+    let e = config_error("[aggregation]\ntime_step_factor = 0\n", &[]);
+    assert!(
+        e.contains("aggregation.time_step_factor") && e.contains("> 0"),
+        "{e}"
+    );
     let e = config_error("[sample]\nn = 1\n", &[]);
     assert!(e.contains("sample.n"), "{e}");
     let e = config_error("[sample]\nn = -5\n", &[]);

@@ -251,3 +251,33 @@ fn tradeoff_compares_variants_with_a_tight_static_reference() {
         assert!(dir.path().join(f).exists(), "{f}");
     }
 }
+
+/// `aggregation.time_step_factor` sets the aggregation's time step alone: the gas advances by
+/// `factor / omega_max` per step (every step of the stage is one `dt`), and unset it is the dynamics'.
+#[test]
+fn the_aggregation_has_its_own_time_step_factor() {
+    use cohpack::io::snapshot::SnapshotData;
+    use cohpack::model::law::stiffest_frequency;
+    for (extra, factor) in [(None, 0.2), (Some("aggregation.time_step_factor=0.4"), 0.4)] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sets = vec!["protocol.final_pressure=0.01"];
+        sets.extend(extra);
+        let config = small_config(&sets);
+        assert_eq!(config.dynamics.time_step_factor, 0.2);
+        run(&config, dir.path(), &QUIET).unwrap();
+        let sample = dir.path();
+        let json = std::fs::read(sample.join("aggregated.json")).unwrap();
+        let data: SnapshotData = serde_json::from_slice(&json).unwrap();
+        let aggregate = data.into_packing("aggregated.json").unwrap();
+        let checkpoint: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(sample.join("checkpoint.json")).unwrap())
+                .unwrap();
+        let steps = checkpoint["aggregation_steps"].as_u64().unwrap() as f64;
+        let dt = factor / stiffest_frequency(&config.law.params(), &aggregate.grains);
+        assert!(
+            (steps * dt - aggregate.time).abs() < 1e-9 * aggregate.time,
+            "{extra:?}: {steps} steps of {dt:e} against t = {}",
+            aggregate.time
+        );
+    }
+}

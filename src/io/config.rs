@@ -134,6 +134,22 @@ pub struct AggregationConfig {
     pub check_interval: f64,
     /// Simulated time between two checkpoints of the aggregating gas (T0).
     pub checkpoint_interval: f64,
+    /// `dt omega_max` of the aggregation; unset, the dynamics' `dynamics.time_step_factor`. The gas has
+    /// few contacts per disk, far from the stability limit of a dense packing (validation/README.md,
+    /// session 8: with 0.4 instead of 0.2, the five rr N = 1400 aggregates end at the same T0 to 1 %
+    /// and Phi(0.01) moves by +0.0000 +- 0.0014, paired).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_step_factor: Option<f64>,
+}
+
+impl AggregationConfig {
+    /// The dynamics of the aggregation: `dynamics` with this stage's time step factor.
+    pub fn dynamics(&self, dynamics: &DynamicsParams) -> DynamicsParams {
+        DynamicsParams {
+            time_step_factor: self.time_step_factor.unwrap_or(dynamics.time_step_factor),
+            ..*dynamics
+        }
+    }
 }
 
 impl Default for AggregationConfig {
@@ -142,6 +158,7 @@ impl Default for AggregationConfig {
             max_time: 20000.0,
             check_interval: 1.0,
             checkpoint_interval: 50.0,
+            time_step_factor: None,
         }
     }
 }
@@ -339,6 +356,14 @@ impl Config {
             "a finite number > 0",
             |x| x > 0.0,
         )?;
+        if let Some(factor) = a.time_step_factor {
+            check(
+                "aggregation.time_step_factor",
+                factor,
+                "a finite number > 0",
+                |x| x > 0.0,
+            )?;
+        }
         let d = &self.dynamics;
         check(
             "dynamics.time_step_factor",
