@@ -18,7 +18,8 @@
 # one core idle during each N = 10976 sample, the longest job of the set. Each job's progress lines go to
 # its log, and a line here says when each job starts and ends.
 # Cost: hours on 2 cores (validation/README.md); the aggregation is about half of it, and
-# `--set aggregation.time_step_factor=0.4` halves that (measured without effect on Phi(0.01), README.md).
+# `--set aggregation.time_step_factor=0.4` halves that (Phi(0.01) unchanged within +-0.003 over 5 paired
+# samples with rolling resistance, +-0.007 without; validation/README.md).
 # FIG3_PARTS="N:SAMPLES ..." replaces the parts (default "1400:5 5600:4 10976:1"), for a quick try of the chain.
 set -euo pipefail
 cd "$(dirname "$0")/.."

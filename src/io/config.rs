@@ -137,7 +137,7 @@ pub struct AggregationConfig {
     /// `dt omega_max` of the aggregation; unset, the dynamics' `dynamics.time_step_factor`. The gas has
     /// few contacts per disk, far from the stability limit of a dense packing (validation/README.md,
     /// session 8: with 0.4 instead of 0.2, the five rr N = 1400 aggregates end at the same T0 to 1 %
-    /// and Phi(0.01) moves by +0.0000 +- 0.0014, paired).
+    /// and Phi(0.01) moves by +0.0000 +- 0.0014, paired; without rolling resistance +0.0013 +- 0.0034).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub time_step_factor: Option<f64>,
 }
