@@ -81,12 +81,13 @@ pub enum RunError {
     )]
     Exists { dir: String },
     #[error(
-        "the config differs from the one {dir} was started with (key `{key}`); on resume only protocol.final_pressure and protocol.unload_to may change"
+        "the config differs from the one {dir} was started with (key `{key}`); on resume only protocol.final_pressure and protocol.unload_to may change, and while aggregating aggregation.max_time and aggregation.largest_cluster_fraction"
     )]
     ConfigMismatch { dir: String, key: String },
     #[error(
-        "aggregation did not end in one cluster: {clusters} clusters after {time:.0} T0 \
-         (aggregation.max_time); the last state is kept in {checkpoint}"
+        "aggregation did not end: {clusters} clusters after {time:.0} T0 (aggregation.max_time); \
+         the last state is kept in {checkpoint}: resume with a larger aggregation.max_time, or a lower \
+         aggregation.largest_cluster_fraction"
     )]
     Aggregation {
         clusters: usize,
@@ -394,23 +395,34 @@ fn run_sample_prefixed(
                 &a.dynamics(&config.dynamics),
                 &mut packing,
                 a.checkpoint_interval,
-                a.check_interval,
+                a.cluster_check(),
                 0.0,
                 &mut log,
             )
             .map_err(|e| stopped(SolverError::from(e), &checkpoint_path, &checkpoint))?;
             checkpoint.aggregation_steps += outcome.steps;
             checkpoint.aggregation_wall_s += t0.elapsed().as_secs_f64();
-            if outcome.clusters == 1 {
+            if outcome.done {
                 checkpoint.phase = Phase::States { done: 0 };
                 snapshot::save(&dir.join("aggregated.json"), &packing)?;
                 snapshot::save_xyz(&dir.join("aggregated.xyz"), &packing, &[])?;
             }
             checkpoint.packing = SnapshotData::from_packing(&packing);
             write_checkpoint(&checkpoint_path, &checkpoint)?;
-            if outcome.clusters == 1 {
+            if outcome.done {
+                let c = outcome.clusters;
+                let clusters = if c.count == 1 {
+                    "one cluster".to_string()
+                } else {
+                    format!(
+                        "{} clusters, the largest {} of {} disks",
+                        c.count,
+                        c.largest,
+                        packing.len()
+                    )
+                };
                 log.line(&format!(
-                    "aggregation done: one cluster at t = {:.1} T0, Phi = {:.4}, {:.1} s",
+                    "aggregation done: {clusters} at t = {:.1} T0, Phi = {:.4}, {:.1} s",
                     packing.time,
                     packing.solid_fraction(),
                     checkpoint.aggregation_wall_s
@@ -419,7 +431,7 @@ fn run_sample_prefixed(
             }
             if packing.time >= a.max_time {
                 return Err(RunError::Aggregation {
-                    clusters: outcome.clusters,
+                    clusters: outcome.clusters.count,
                     time: packing.time,
                     checkpoint: checkpoint_path.display().to_string(),
                 });
@@ -566,6 +578,8 @@ fn read_checkpoint(path: &Path) -> Result<Checkpoint, RunError> {
 /// A run may be resumed with a config that differs from the stored one only in the end of its loading
 /// programme (`protocol.final_pressure`, `protocol.unload_to`), and only while the states already done are
 /// the first states of the new plan: that extends a ramp, or adds an unloading ramp, to a finished run.
+/// While it is still aggregating, the end of the aggregation may change too (`aggregation.max_time`,
+/// `aggregation.largest_cluster_fraction`): the trajectory so far is the same under either.
 fn check_resumable(
     stored: &Config,
     config: &Config,
@@ -575,6 +589,11 @@ fn check_resumable(
     let mut comparable = config.clone();
     comparable.protocol.final_pressure = stored.protocol.final_pressure;
     comparable.protocol.unload_to = stored.protocol.unload_to;
+    if cp.phase == Phase::Aggregation {
+        comparable.aggregation.max_time = stored.aggregation.max_time;
+        comparable.aggregation.largest_cluster_fraction =
+            stored.aggregation.largest_cluster_fraction;
+    }
     let mismatch = |key: String| RunError::ConfigMismatch {
         dir: dir.display().to_string(),
         key,
@@ -733,7 +752,11 @@ impl Monitor for ConsoleMonitor {
             self.n
         );
         if let Some(c) = p.clusters {
-            text += &format!(", {c} clusters");
+            text += &format!(
+                ", {} clusters (largest {:.2} %)",
+                c.count,
+                100.0 * c.largest as f64 / self.n as f64
+            );
         }
         if p.relative_residual.is_finite() {
             text += &format!(", residual {:.2e} F1", p.relative_residual);

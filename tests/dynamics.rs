@@ -5,7 +5,7 @@ use approx::assert_relative_eq;
 use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
 use cohpack::model::law::{normal_potential, LawParams};
 use cohpack::model::{Cell, Grains, Load, Packing};
-use cohpack::protocol::aggregation::aggregate_chunk;
+use cohpack::protocol::aggregation::{aggregate_chunk, ClusterCheck};
 use cohpack::protocol::{gas, Equilibrator, Silent};
 
 mod common;
@@ -183,18 +183,69 @@ fn aggregation_ends_with_one_cluster() {
     let law = LawParams::paper(0.005);
     let mut p = gas_packing(60, &law, 11, 1.0);
     let params = DynamicsParams::default();
-    let mut clusters = usize::MAX;
+    let mut outcome = None;
     for _ in 0..40 {
-        clusters = aggregate_chunk(&law, &params, &mut p, 50.0, 1.0, 0.0, &mut Silent)
-            .unwrap()
-            .clusters;
-        if clusters == 1 {
+        let o = aggregate_chunk(
+            &law,
+            &params,
+            &mut p,
+            50.0,
+            ClusterCheck::one_cluster(1.0),
+            0.0,
+            &mut Silent,
+        )
+        .unwrap();
+        outcome = Some(o);
+        if o.done {
             break;
         }
     }
-    assert_eq!(clusters, 1, "still {clusters} clusters at t = {}", p.time);
+    let c = outcome.unwrap().clusters;
+    assert_eq!(c.count, 1, "still {c:?} at t = {}", p.time);
+    assert_eq!(c.largest, 60);
     // Every disk is bonded to the cluster: the number of bonds is at least N - 1.
     assert!(p.contacts.len() >= 59, "{} contacts", p.contacts.len());
+}
+
+#[test]
+fn aggregation_can_end_when_the_largest_cluster_holds_a_fraction_of_the_disks() {
+    let law = LawParams::paper(0.005);
+    let gas = gas_packing(60, &law, 11, 1.0);
+    let params = DynamicsParams::default();
+    let check = ClusterCheck {
+        interval: 1.0,
+        largest_fraction: 0.9,
+    };
+    let mut early = gas.clone();
+    let o = aggregate_chunk(&law, &params, &mut early, 2000.0, check, 0.0, &mut Silent).unwrap();
+    assert!(o.done);
+    assert!(o.clusters.largest >= 54, "{:?}", o.clusters);
+    assert!(
+        o.clusters.count > 1,
+        "the fraction must end the stage before one cluster: {:?}",
+        o.clusters
+    );
+    // The early end is a state of the trajectory that goes on to one cluster: the same number of checks
+    // with the one-cluster criterion gives the same bits (a check lasts a whole number of steps, a little
+    // over `interval`).
+    let checks = ((early.time - gas.time) / check.interval).floor();
+    let mut same = gas.clone();
+    let r = aggregate_chunk(
+        &law,
+        &params,
+        &mut same,
+        checks * check.interval,
+        ClusterCheck::one_cluster(1.0),
+        0.0,
+        &mut Silent,
+    )
+    .unwrap();
+    assert!(!r.done);
+    assert_eq!(r.steps, o.steps);
+    assert_eq!(r.clusters, o.clusters);
+    assert_eq!(same.time.to_bits(), early.time.to_bits());
+    assert_eq!(same.position, early.position);
+    assert_eq!(same.velocity, early.velocity);
 }
 
 #[test]

@@ -54,6 +54,11 @@ fn out_of_range_and_non_finite_values_are_named() {
         e.contains("aggregation.time_step_factor") && e.contains("> 0"),
         "{e}"
     );
+    let e = config_error("[aggregation]\nlargest_cluster_fraction = 1.5\n", &[]);
+    assert!(
+        e.contains("aggregation.largest_cluster_fraction") && e.contains("(0, 1]"),
+        "{e}"
+    );
     let e = config_error("[sample]\nn = 1\n", &[]);
     assert!(e.contains("sample.n"), "{e}");
     let e = config_error("[sample]\nn = -5\n", &[]);

@@ -281,3 +281,49 @@ fn the_aggregation_has_its_own_time_step_factor() {
         );
     }
 }
+
+/// A run that ran out of aggregation time resumes with a later end of the aggregation (here, a largest
+/// cluster of half the disks), and the aggregate it writes meets that end; once the aggregation is over,
+/// its end can no longer change.
+#[test]
+fn the_end_of_the_aggregation_may_change_while_it_runs() {
+    use cohpack::io::snapshot::SnapshotData;
+    use cohpack::model::clusters::find_clusters;
+    use cohpack::model::neighbors::NeighborList;
+    let dir = tempfile::tempdir().unwrap();
+    let base = [
+        "protocol.final_pressure=0.01",
+        "aggregation.checkpoint_interval=1",
+    ];
+    let short = small_config(&[&base[..], &["aggregation.max_time=1"]].concat());
+    let e = run_sample(&short, 0, dir.path(), &QUIET)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("aggregation.max_time"), "{e}");
+    let resume = RunOptions {
+        resume: true,
+        progress: false,
+    };
+    let half = small_config(&[&base[..], &["aggregation.largest_cluster_fraction=0.5"]].concat());
+    let done = run_sample(&half, 0, dir.path(), &resume).unwrap();
+    assert_eq!(done.rows.len(), 1);
+    let json = std::fs::read(dir.path().join("aggregated.json")).unwrap();
+    let data: SnapshotData = serde_json::from_slice(&json).unwrap();
+    let mut aggregate = data.into_packing("aggregated.json").unwrap();
+    assert!(aggregate.time > 1.0, "t = {}", aggregate.time);
+    let law = half.law.params();
+    let mut list = NeighborList::new(0.1);
+    list.build(&mut aggregate, &law).unwrap();
+    let c = find_clusters(&aggregate, &list, law.adhesion_range);
+    assert!(c.largest >= 40, "{c:?}");
+    let stored = std::fs::read_to_string(dir.path().join("config.toml")).unwrap();
+    assert!(
+        stored.contains("largest_cluster_fraction = 0.5"),
+        "{stored}"
+    );
+    let other = small_config(&[&base[..], &["aggregation.largest_cluster_fraction=0.6"]].concat());
+    let e = run_sample(&other, 0, dir.path(), &resume)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("aggregation.largest_cluster_fraction"), "{e}");
+}

@@ -19,7 +19,10 @@
 # its log, and a line here says when each job starts and ends.
 # Cost: hours on 2 cores (validation/README.md); the aggregation is about half of it, and
 # `--set aggregation.time_step_factor=0.4` halves that (Phi(0.01) unchanged within +-0.003 over 5 paired
-# samples with rolling resistance, +-0.007 without; validation/README.md).
+# samples with rolling resistance, +-0.007 without; validation/README.md). `--set
+# aggregation.largest_cluster_fraction=0.99` ends each aggregation once 99 % of the disks are one cluster: 24-55 %
+# less aggregation at N = 1400, Phi(0.01) moved by -0.0003 +- 0.0008 (rr) and +0.0010 +- 0.0015 (norr), paired
+# over 5 samples each; the default is MODEL.md's one cluster.
 # FIG3_PARTS="N:SAMPLES ..." replaces the parts (default "1400:5 5600:4 10976:1"), for a quick try of the chain.
 set -euo pipefail
 cd "$(dirname "$0")/.."

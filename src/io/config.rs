@@ -6,6 +6,7 @@
 
 use crate::dynamics::DynamicsParams;
 use crate::model::LawParams;
+use crate::protocol::aggregation::ClusterCheck;
 use crate::statics::equilibrator::StaticParams;
 use crate::statics::fire::FireParams;
 use serde::{Deserialize, Serialize};
@@ -140,9 +141,21 @@ pub struct AggregationConfig {
     /// and Phi(0.01) moves by +0.0000 +- 0.0014, paired; without rolling resistance +0.0013 +- 0.0034).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub time_step_factor: Option<f64>,
+    /// The stage ends once the largest cluster holds at least this fraction of the disks. 1, the default, is
+    /// MODEL.md's one cluster; below 1 the last small clusters, which wander slowly in the pores of a
+    /// network that already spans the cell, are left where they are (validation/README.md, session 9).
+    pub largest_cluster_fraction: f64,
 }
 
 impl AggregationConfig {
+    /// When the stage counts its clusters and when it ends.
+    pub fn cluster_check(&self) -> ClusterCheck {
+        ClusterCheck {
+            interval: self.check_interval,
+            largest_fraction: self.largest_cluster_fraction,
+        }
+    }
+
     /// The dynamics of the aggregation: `dynamics` with this stage's time step factor.
     pub fn dynamics(&self, dynamics: &DynamicsParams) -> DynamicsParams {
         DynamicsParams {
@@ -159,6 +172,7 @@ impl Default for AggregationConfig {
             check_interval: 1.0,
             checkpoint_interval: 50.0,
             time_step_factor: None,
+            largest_cluster_fraction: 1.0,
         }
     }
 }
@@ -364,6 +378,12 @@ impl Config {
                 |x| x > 0.0,
             )?;
         }
+        check(
+            "aggregation.largest_cluster_fraction",
+            a.largest_cluster_fraction,
+            "a number in (0, 1]",
+            |x| x > 0.0 && x <= 1.0,
+        )?;
         let d = &self.dynamics;
         check(
             "dynamics.time_step_factor",

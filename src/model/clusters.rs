@@ -3,9 +3,18 @@
 use super::neighbors::NeighborList;
 use super::packing::Packing;
 
-/// Number of clusters of disks linked by pairs with gap below `range`, read off a neighbour list that
-/// contains every such pair.
-pub fn count_clusters(packing: &Packing, list: &NeighborList, range: f64) -> usize {
+/// How the disks divide into clusters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Clusters {
+    /// Number of clusters (a lone disk is one).
+    pub count: usize,
+    /// Number of disks in the largest cluster.
+    pub largest: usize,
+}
+
+/// The clusters of disks linked by pairs with gap below `range`, read off a neighbour list that contains
+/// every such pair.
+pub fn find_clusters(packing: &Packing, list: &NeighborList, range: f64) -> Clusters {
     let n = packing.len();
     let mut parent: Vec<u32> = (0..n as u32).collect();
     fn root(parent: &mut [u32], mut x: u32) -> u32 {
@@ -19,7 +28,7 @@ pub fn count_clusters(packing: &Packing, list: &NeighborList, range: f64) -> usi
     let [l0, l1] = packing.cell.lengths;
     let s = &packing.position;
     let radius = &packing.grains.radius;
-    let mut clusters = n;
+    let mut count = n;
     for (pair, sh) in list.pairs.iter().zip(&list.shift) {
         let [i, j] = *pair;
         let (si, sj) = (s[i as usize], s[j as usize]);
@@ -30,9 +39,16 @@ pub fn count_clusters(packing: &Packing, list: &NeighborList, range: f64) -> usi
             let (a, b) = (root(&mut parent, i), root(&mut parent, j));
             if a != b {
                 parent[a.max(b) as usize] = a.min(b);
-                clusters -= 1;
+                count -= 1;
             }
         }
     }
-    clusters
+    let mut size = vec![0usize; n];
+    for i in 0..n as u32 {
+        size[root(&mut parent, i) as usize] += 1;
+    }
+    Clusters {
+        count,
+        largest: size.into_iter().max().unwrap_or(0),
+    }
 }

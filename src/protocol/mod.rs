@@ -8,6 +8,7 @@ pub mod aggregation;
 pub mod gas;
 pub mod tension;
 
+use crate::model::clusters::Clusters;
 use crate::model::{Load, Packing, Residuals};
 use serde::Serialize;
 
@@ -68,8 +69,8 @@ pub struct Progress {
     pub steps: u64,
     /// Largest residual relative to `F1` (NaN when not measured).
     pub relative_residual: f64,
-    /// Number of clusters (aggregation only).
-    pub clusters: Option<usize>,
+    /// The clusters (aggregation only).
+    pub clusters: Option<Clusters>,
 }
 
 /// Receives progress from solvers; drivers decide how to show it.

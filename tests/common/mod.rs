@@ -4,7 +4,7 @@
 use cohpack::dynamics::DynamicsParams;
 use cohpack::io::config::Config;
 use cohpack::model::{LawParams, Packing};
-use cohpack::protocol::aggregation::aggregate_chunk;
+use cohpack::protocol::aggregation::{aggregate_chunk, ClusterCheck};
 use cohpack::protocol::{gas, Silent};
 use cohpack::run::RunOptions;
 
@@ -18,7 +18,7 @@ pub fn aggregating_gas(law: &LawParams, n: usize, seed: u128, time: f64) -> Pack
         &DynamicsParams::default(),
         &mut p,
         time,
-        1.0,
+        ClusterCheck::one_cluster(1.0),
         0.0,
         &mut Silent,
     )
