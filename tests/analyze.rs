@@ -332,3 +332,13 @@ fn analyze_writes_every_table_and_figure_of_a_run_and_an_ensemble() {
         assert!(md.contains(needle), "`{needle}` missing from\n{md}");
     }
 }
+
+#[test]
+fn an_ensemble_of_several_sizes_names_them_all() {
+    use cohpack::analysis::report::sizes_text;
+    assert_eq!(sizes_text(&[(1400, 5)]), "1400");
+    assert_eq!(
+        sizes_text(&[(1400, 5), (5600, 4), (10976, 1)]),
+        "5 x 1400 + 4 x 5600 + 1 x 10976"
+    );
+}

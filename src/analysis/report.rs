@@ -460,6 +460,8 @@ pub struct Analysis {
     pub config: crate::io::config::Config,
     /// Number of samples.
     pub samples: usize,
+    /// How many samples there are of each size, smallest `N` first: `(N, samples)`.
+    pub sizes: Vec<(usize, usize)>,
     pub curve: FittedCurve,
     pub fits: Fits,
     /// The states of the first sample.
@@ -589,6 +591,7 @@ pub fn analyze_run(dir: &Path, options: &AnalyzeOptions) -> Result<Analysis, Ana
     Ok(Analysis {
         dir: dir.to_path_buf(),
         samples: 1,
+        sizes: vec![(record.config.sample.n, 1)],
         config: record.config,
         curve,
         fits,
@@ -653,21 +656,13 @@ pub fn analyze_ensemble(dir: &Path, options: &AnalyzeOptions) -> Result<Analysis
     curve.write(&out.join("consolidation.csv"))?;
     let fits = fit_curve(&curve, options.eq1_window)?;
     write_fits(&out, &fits, &curve, options)?;
-    let sizes: Vec<String> = {
-        let mut n: Vec<usize> = per_sample
-            .iter()
-            .map(|(_, _, r)| r.config.sample.n)
-            .collect();
-        n.sort();
-        n.dedup();
-        n.iter().map(usize::to_string).collect()
-    };
+    let sizes = sample_sizes(per_sample.iter().map(|(_, _, r)| r.config.sample.n));
     let (_, first, first_record) = per_sample.swap_remove(0);
     if options.figures {
         let label = format!(
             "{} samples, N = {}, mu_R/a = {}",
             samples.len(),
-            sizes.join(", "),
+            sizes_text(&sizes),
             first.config.law.mu_r
         );
         let singles: Vec<FittedCurve> = rows
@@ -682,11 +677,37 @@ pub fn analyze_ensemble(dir: &Path, options: &AnalyzeOptions) -> Result<Analysis
     Ok(Analysis {
         dir: dir.to_path_buf(),
         samples: samples.len(),
+        sizes,
         config: first.config,
         curve,
         fits,
         states: first.states,
     })
+}
+
+/// How many samples there are of each size, smallest `N` first.
+fn sample_sizes(n: impl Iterator<Item = usize>) -> Vec<(usize, usize)> {
+    let mut sizes: Vec<(usize, usize)> = Vec::new();
+    for n in n {
+        match sizes.iter_mut().find(|(m, _)| *m == n) {
+            Some((_, count)) => *count += 1,
+            None => sizes.push((n, 1)),
+        }
+    }
+    sizes.sort();
+    sizes
+}
+
+/// The sizes of an ensemble as text: `1400` for one size, `5 x 1400 + 4 x 5600` for several.
+pub fn sizes_text(sizes: &[(usize, usize)]) -> String {
+    match sizes {
+        [(n, _)] => n.to_string(),
+        _ => sizes
+            .iter()
+            .map(|(n, k)| format!("{k} x {n}"))
+            .collect::<Vec<_>>()
+            .join(" + "),
+    }
 }
 
 fn log_range(lo: f64, hi: f64, n: usize) -> Vec<f64> {
@@ -974,7 +995,8 @@ pub fn validation_report(
         let _ = writeln!(
             md,
             "| {label} | {} | {} | {mu_r} | program | {phi} (P* = {p_first:.4}) | {fit} |",
-            a.samples, a.config.sample.n
+            a.samples,
+            sizes_text(&a.sizes)
         );
         let phi_ref = reference
             .phi_for(mu_r)
@@ -1007,7 +1029,7 @@ pub fn validation_report(
             "- {label}: `{}` ({} sample(s), N = {}, seed {})",
             a.dir.display(),
             a.samples,
-            a.config.sample.n,
+            sizes_text(&a.sizes),
             a.config.sample.seed
         );
     }
