@@ -153,6 +153,21 @@ pub struct MergedSample {
     pub index: usize,
     pub n: usize,
     pub seed: u64,
+    /// The keys allowed to differ (`merge`'s `allow`) in which this sample differs from the first, as
+    /// `section.key = value`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub differs: Vec<String>,
+}
+
+/// The value of `section.key` in `config`, as TOML text.
+fn key_value(config: &Config, name: &str) -> String {
+    let table = toml::Table::try_from(config).expect("config serialises");
+    let (section, key) = name.split_once('.').unwrap_or((name, ""));
+    table
+        .get(section)
+        .and_then(|v| v.as_table())
+        .and_then(|t| t.get(key))
+        .map_or("(unset)".into(), |v| v.to_string())
 }
 
 /// The config keys in which two configs differ (as `section.key`), ignoring those in `ignore`.
@@ -195,9 +210,15 @@ fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
 /// directory of one sample. When every sample has the same config (the jobs of one ensemble run with
 /// `--sample K`), each keeps its name `sample-K`, and two samples with the same `K` are refused. When the
 /// configs differ (an ensemble of several sizes, as in the paper) they may differ only in
-/// `sample.n`, `sample.samples` and `sample.seed`, and the samples are numbered `sample-0, 1, ...` in the
-/// order of the inputs. `merge.json` records the origin of each. A `sample-K` already in `out` is refused.
-pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Vec<MergedSample>, RunError> {
+/// `sample.n`, `sample.samples` and `sample.seed`, and in the keys of `allow` (`section.key`; e.g. a sample
+/// whose aggregation was ended early with `aggregation.largest_cluster_fraction`), and the samples are
+/// numbered `sample-0, 1, ...` in the order of the inputs. `merge.json` records the origin of each and its
+/// values of the allowed keys that differ from the first sample's. A `sample-K` already in `out` is refused.
+pub fn merge(
+    inputs: &[PathBuf],
+    out: &Path,
+    allow: &[String],
+) -> Result<Vec<MergedSample>, RunError> {
     let mut found: Vec<(usize, PathBuf, Config)> = Vec::new();
     for input in inputs {
         let samples = if input.join("checkpoint.json").exists() {
@@ -231,7 +252,8 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Vec<MergedSample>, RunErr
             message: "nothing to merge".into(),
         });
     };
-    let ignore = ["sample.n", "sample.samples", "sample.seed"];
+    let mut ignore = vec!["sample.n", "sample.samples", "sample.seed"];
+    ignore.extend(allow.iter().map(String::as_str));
     let mut identical = true;
     for (_, dir, config) in &found {
         let keys = differing_keys(&first, config, &ignore);
@@ -239,7 +261,7 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Vec<MergedSample>, RunErr
             return Err(RunError::Input {
                 path: dir.join("config.toml").display().to_string(),
                 message: format!(
-                    "config key `{key}` differs from {}: only sample.n, sample.samples and sample.seed may differ between merged samples",
+                    "config key `{key}` differs from {}: only sample.n, sample.samples and sample.seed may differ between merged samples, and the keys named with --allow",
                     first_dir.join("config.toml").display()
                 ),
             });
@@ -261,6 +283,11 @@ pub fn merge(inputs: &[PathBuf], out: &Path) -> Result<Vec<MergedSample>, RunErr
             index: *k,
             n: config.sample.n,
             seed: config.sample.seed,
+            differs: differing_keys(&first, config, &[])
+                .into_iter()
+                .filter(|key| allow.contains(key))
+                .map(|key| format!("{key} = {}", key_value(config, &key)))
+                .collect(),
         });
     }
     let io_err = |path: &Path, e: std::io::Error| RunError::Directory {

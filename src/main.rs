@@ -96,6 +96,10 @@ enum Command {
         /// The ensemble directory to write.
         #[arg(long, short)]
         out: PathBuf,
+        /// A config key (`section.key`) that may differ between the samples besides sample.n, samples and
+        /// seed (repeatable); each sample's value is printed and kept in merge.json.
+        #[arg(long, value_name = "KEY")]
+        allow: Vec<String>,
     },
     /// Validation report: analyse runs or ensembles and set Phi after assembly and the Eq. 3 fit
     /// parameters beside the reference values (e.g. validation/paper.toml, Table 2).
@@ -657,12 +661,17 @@ fn main() -> Result<()> {
                 .with_context(|| format!("analyze {}", run.display()))?;
             print_analysis(&a);
         }
-        Command::Merge { dirs, out } => {
-            let merged = cohpack::ensemble::merge(&dirs, &out)
+        Command::Merge { dirs, out, allow } => {
+            let merged = cohpack::ensemble::merge(&dirs, &out, &allow)
                 .with_context(|| format!("merge into {}", out.display()))?;
             for m in &merged {
+                let differs = if m.differs.is_empty() {
+                    String::new()
+                } else {
+                    format!(", with {}", m.differs.join(", "))
+                };
                 println!(
-                    "{}: sample-{} (N = {}, seed {}, stream {}) from {}",
+                    "{}: sample-{} (N = {}, seed {}, stream {}{differs}) from {}",
                     out.display(),
                     m.sample,
                     m.n,

@@ -120,7 +120,7 @@ fn parallel_samples_equal_samples_run_alone_and_merge_joins_them() {
 
     // Merge the jobs: the samples keep their names; merging twice is refused.
     let out = dir.path().join("merged");
-    let merged = merge(&r.alone, &out).unwrap();
+    let merged = merge(&r.alone, &out, &[]).unwrap();
     assert_eq!(
         merged
             .iter()
@@ -136,7 +136,7 @@ fn parallel_samples_equal_samples_run_alone_and_merge_joins_them() {
         );
     }
     assert!(out.join("merge.json").exists());
-    let e = merge(&r.alone, &out).unwrap_err().to_string();
+    let e = merge(&r.alone, &out, &[]).unwrap_err().to_string();
     assert!(e.contains("already exists"), "{e}");
     // Samples of another size (only config.toml and checkpoint.json are read) are renumbered.
     let other = dir.path().join("other-size");
@@ -154,7 +154,7 @@ fn parallel_samples_equal_samples_run_alone_and_merge_joins_them() {
         text.replace("n = 60\n", "n = 61\n"),
     )
     .unwrap();
-    let mixed = merge(&[r.alone[1].clone(), other], &dir.path().join("mixed")).unwrap();
+    let mixed = merge(&[r.alone[1].clone(), other], &dir.path().join("mixed"), &[]).unwrap();
     assert_eq!(
         mixed
             .iter()
@@ -167,10 +167,27 @@ fn parallel_samples_equal_samples_run_alone_and_merge_joins_them() {
     let e = merge(
         &[r.alone[0].clone(), r.norr.clone()],
         &dir.path().join("bad"),
+        &[],
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("law.mu_r"), "{e}");
+    assert!(e.contains("law.mu_r") && e.contains("--allow"), "{e}");
+    // Unless the key is allowed: then each sample's value that differs from the first is recorded.
+    let allowed = merge(
+        &[r.alone[0].clone(), r.norr.clone()],
+        &dir.path().join("allowed"),
+        &["law.mu_r".to_string()],
+    )
+    .unwrap();
+    assert!(allowed[0].differs.is_empty(), "{allowed:?}");
+    assert!(
+        allowed[1..]
+            .iter()
+            .all(|m| m.differs == vec!["law.mu_r = 0.0".to_string()]),
+        "{allowed:?}"
+    );
+    let record = std::fs::read_to_string(dir.path().join("allowed/merge.json")).unwrap();
+    assert!(record.contains("law.mu_r = 0.0"), "{record}");
 }
 
 #[test]
@@ -238,7 +255,7 @@ fn analyze_writes_every_table_and_figure_of_a_run_and_an_ensemble() {
     // A copy, so that the other tests read runs without analysis/.
     let dir = tempfile::tempdir().unwrap();
     let merged = dir.path().join("ensemble");
-    merge(std::slice::from_ref(&r.ensemble), &merged).unwrap();
+    merge(std::slice::from_ref(&r.ensemble), &merged, &[]).unwrap();
     let a = analyze(&merged, &AnalyzeOptions::default()).unwrap();
     assert_eq!(a.samples, 2);
     assert_eq!(a.curve.p_star.len(), 6);
@@ -306,7 +323,7 @@ fn analyze_writes_every_table_and_figure_of_a_run_and_an_ensemble() {
 
     // The validation report beside the paper's Table 2, for mu_R/a = 0.005 and 0.
     let norr = dir.path().join("norr");
-    merge(std::slice::from_ref(&r.norr), &norr).unwrap();
+    merge(std::slice::from_ref(&r.norr), &norr, &[]).unwrap();
     let b = analyze(
         &norr.join("sample-0"),
         &AnalyzeOptions {
