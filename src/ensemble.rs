@@ -159,38 +159,6 @@ pub struct MergedSample {
     pub differs: Vec<String>,
 }
 
-/// The value of `section.key` in `config`, as TOML text.
-fn key_value(config: &Config, name: &str) -> String {
-    let table = toml::Table::try_from(config).expect("config serialises");
-    let (section, key) = name.split_once('.').unwrap_or((name, ""));
-    table
-        .get(section)
-        .and_then(|v| v.as_table())
-        .and_then(|t| t.get(key))
-        .map_or("(unset)".into(), |v| v.to_string())
-}
-
-/// The config keys in which two configs differ (as `section.key`), ignoring those in `ignore`.
-fn differing_keys(a: &Config, b: &Config, ignore: &[&str]) -> Vec<String> {
-    let (ta, tb): (toml::Table, toml::Table) = (
-        toml::Table::try_from(a).expect("config serialises"),
-        toml::Table::try_from(b).expect("config serialises"),
-    );
-    let mut out = Vec::new();
-    for (section, va) in &ta {
-        let empty = toml::Table::new();
-        let sa = va.as_table().unwrap_or(&empty);
-        let sb = tb.get(section).and_then(|v| v.as_table()).unwrap_or(&empty);
-        for key in sa.keys().chain(sb.keys().filter(|k| !sa.contains_key(*k))) {
-            let name = format!("{section}.{key}");
-            if sa.get(key) != sb.get(key) && !ignore.contains(&name.as_str()) {
-                out.push(name);
-            }
-        }
-    }
-    out
-}
-
 fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(to)?;
     for entry in std::fs::read_dir(from)? {
@@ -256,7 +224,7 @@ pub fn merge(
     ignore.extend(allow.iter().map(String::as_str));
     let mut identical = true;
     for (_, dir, config) in &found {
-        let keys = differing_keys(&first, config, &ignore);
+        let keys = first.differing_keys(config, &ignore);
         if let Some(key) = keys.first() {
             return Err(RunError::Input {
                 path: dir.join("config.toml").display().to_string(),
@@ -266,7 +234,7 @@ pub fn merge(
                 ),
             });
         }
-        identical &= differing_keys(&first, config, &[]).is_empty();
+        identical &= first.differing_keys(config, &[]).is_empty();
     }
     let mut merged = Vec::new();
     for (j, (k, dir, config)) in found.iter().enumerate() {
@@ -283,10 +251,11 @@ pub fn merge(
             index: *k,
             n: config.sample.n,
             seed: config.sample.seed,
-            differs: differing_keys(&first, config, &[])
+            differs: first
+                .differing_keys(config, &[])
                 .into_iter()
                 .filter(|key| allow.contains(key))
-                .map(|key| format!("{key} = {}", key_value(config, &key)))
+                .map(|key| format!("{key} = {}", config.value_of(&key)))
                 .collect(),
         });
     }

@@ -598,12 +598,12 @@ fn check_resumable(
         dir: dir.display().to_string(),
         key,
     };
-    if let Some(key) = first_difference(stored, &comparable) {
+    if let Some(key) = stored.differing_keys(&comparable, &[]).into_iter().next() {
         return Err(mismatch(key));
     }
     if cp.plan.is_some() {
         // A run with its own plan (unloading from a saved state) resumes with its config unchanged.
-        return match first_difference(stored, config) {
+        return match stored.differing_keys(config, &[]).into_iter().next() {
             Some(key) => Err(mismatch(key)),
             None => Ok(()),
         };
@@ -630,34 +630,6 @@ fn check_resumable(
         )));
     }
     Ok(())
-}
-
-/// The first key (as `section.key`) whose value differs between two configs.
-fn first_difference(a: &Config, b: &Config) -> Option<String> {
-    let (ta, tb): (toml::Table, toml::Table) = (
-        toml::Table::try_from(a).expect("config serialises"),
-        toml::Table::try_from(b).expect("config serialises"),
-    );
-    for (section, va) in &ta {
-        let vb = tb.get(section);
-        match (va, vb) {
-            (toml::Value::Table(sa), Some(toml::Value::Table(sb))) => {
-                for (key, x) in sa {
-                    if sb.get(key) != Some(x) {
-                        return Some(format!("{section}.{key}"));
-                    }
-                }
-                for key in sb.keys() {
-                    if !sa.contains_key(key) {
-                        return Some(format!("{section}.{key}"));
-                    }
-                }
-            }
-            _ if Some(va) != vb => return Some(section.clone()),
-            _ => {}
-        }
-    }
-    None
 }
 
 /// Progress lines on stderr: stage, P*, simulated time, residual, rate, ETA, at most every 2 s.

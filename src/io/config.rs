@@ -271,6 +271,39 @@ pub struct Config {
 pub const QUICK: &str = include_str!("../../configs/quick.toml");
 
 impl Config {
+    /// The keys (as `section.key`) whose values differ between `self` and `other`, in the order of the
+    /// sections and keys of `self`, leaving out those in `ignore`.
+    pub fn differing_keys(&self, other: &Config, ignore: &[&str]) -> Vec<String> {
+        let (ta, tb) = (self.as_table(), other.as_table());
+        let empty = toml::Table::new();
+        let mut out = Vec::new();
+        for (section, va) in &ta {
+            let sa = va.as_table().unwrap_or(&empty);
+            let sb = tb.get(section).and_then(|v| v.as_table()).unwrap_or(&empty);
+            for key in sa.keys().chain(sb.keys().filter(|k| !sa.contains_key(*k))) {
+                let name = format!("{section}.{key}");
+                if sa.get(key) != sb.get(key) && !ignore.contains(&name.as_str()) {
+                    out.push(name);
+                }
+            }
+        }
+        out
+    }
+
+    /// The value of `section.key`, as TOML text (`(unset)` for a key it does not have).
+    pub fn value_of(&self, name: &str) -> String {
+        let (section, key) = name.split_once('.').unwrap_or((name, ""));
+        self.as_table()
+            .get(section)
+            .and_then(|v| v.as_table())
+            .and_then(|t| t.get(key))
+            .map_or("(unset)".into(), |v| v.to_string())
+    }
+
+    fn as_table(&self) -> toml::Table {
+        toml::Table::try_from(self).expect("config serialises")
+    }
+
     /// Read a TOML file, apply `--set` overrides, validate.
     pub fn from_file(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
