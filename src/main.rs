@@ -45,6 +45,12 @@ enum Command {
         /// ensemble run; join the jobs with `cohpack merge`).
         #[arg(long, value_name = "K")]
         sample: Option<usize>,
+        /// Start after the aggregation, from the aggregate of another run (its `aggregated.json`, or
+        /// the sample directory holding it) instead of drawing and aggregating the gas: variants of
+        /// the assembly and consolidation then start from the same aggregate. Only with one sample
+        /// (`sample.samples = 1` or `--sample K`).
+        #[arg(long, value_name = "PATH", conflicts_with = "resume")]
+        from_aggregate: Option<PathBuf>,
     },
     /// Run time against error: the consolidation ramp with several solvers and tolerances from one
     /// assembled state, each compared with a tightly converged static reference (DIR/tradeoff.csv), and
@@ -172,6 +178,27 @@ enum Command {
         /// Relative tolerance of the refined states (residuals below tol F1).
         #[arg(long, default_value_t = 1e-10)]
         tol: f64,
+    },
+    /// Draw two columns of a CSV table against each other (x on a log scale), one series per value of
+    /// a third column: writes OUT.svg and OUT.png (e.g. validation/barostat.csv).
+    Plot {
+        /// The CSV table.
+        csv: PathBuf,
+        /// Column of the x axis (positive values; log scale).
+        #[arg(long)]
+        x: String,
+        /// Column of the y axis.
+        #[arg(long)]
+        y: String,
+        /// Column whose values name the series (default: one series).
+        #[arg(long)]
+        series: Option<String>,
+        /// Title of the figure.
+        #[arg(long, default_value = "")]
+        title: String,
+        /// Output stem: OUT.svg and OUT.png.
+        #[arg(long, short)]
+        out: PathBuf,
     },
     /// Summarise finished runs: Markdown report (with reference values from a file) and the curves figure.
     Summary {
@@ -427,15 +454,35 @@ fn main() -> Result<()> {
             solver,
             quiet,
             sample,
+            from_aggregate,
         } => {
             if let Some(solver) = solver {
                 set.push(format!("equilibrium.solver=\"{solver}\""));
             }
             let config = load_config(&config, &set)?;
-            let options = RunOptions {
+            let mut options = RunOptions {
                 resume,
                 progress: !quiet,
             };
+            if let Some(source) = &from_aggregate {
+                if sample.is_none() && config.sample.samples > 1 {
+                    anyhow::bail!(
+                        "--from-aggregate starts one sample: pass --sample K (the config has \
+                         sample.samples = {})",
+                        config.sample.samples
+                    );
+                }
+                let k = sample.unwrap_or(0);
+                let dir = if config.sample.samples > 1 {
+                    cohpack::run::sample_dir(&out, k)
+                } else {
+                    out.clone()
+                };
+                cohpack::run::start_from_aggregate(&config, &dir, source).with_context(|| {
+                    format!("start {} from {}", dir.display(), source.display())
+                })?;
+                options.resume = true;
+            }
             if let Some(k) = sample {
                 let s = cohpack::run::run_one_sample(&config, k, &out, &options)
                     .with_context(|| format!("run sample {k} into {}", out.display()))?;
@@ -622,6 +669,17 @@ fn main() -> Result<()> {
                 ],
                 &rows,
             )?;
+        }
+        Command::Plot {
+            csv,
+            x,
+            y,
+            series,
+            title,
+            out,
+        } => {
+            cohpack::io::plot::plot_table(&csv, &x, &y, series.as_deref(), &title, &out)?;
+            println!("wrote {}.svg and .png", out.display());
         }
         Command::Summary {
             runs,

@@ -30,7 +30,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Columns of `states.csv`.
-pub const STATE_COLUMNS: [&str; 24] = [
+pub const STATE_COLUMNS: [&str; 28] = [
     "index",
     "stage",
     "p_star",
@@ -55,6 +55,10 @@ pub const STATE_COLUMNS: [&str; 24] = [
     "newton_iterations",
     "factorisations",
     "relaxations",
+    "max_strain_rate",
+    "mean_strain_rate",
+    "sliding_fraction",
+    "rolling_fraction",
 ];
 
 #[derive(Debug, thiserror::Error)]
@@ -127,6 +131,19 @@ pub struct StateRow {
     /// The static solver's counts.
     #[serde(default)]
     pub counts: SolverCounts,
+    /// The cell's strain rate during the stage: its largest and its time-averaged `max_k |eps_k|`
+    /// (1/T0; the static solver's from its relaxations, zero when it had none).
+    #[serde(default)]
+    pub max_strain_rate: f64,
+    #[serde(default)]
+    pub mean_strain_rate: f64,
+    /// Fractions of the closed contacts at their Coulomb and rolling caps
+    /// ([`crate::analysis::structure::mobilisation`]; `rolling_fraction` absent without rolling
+    /// resistance).
+    #[serde(default)]
+    pub sliding_fraction: f64,
+    #[serde(default)]
+    pub rolling_fraction: Option<f64>,
 }
 
 impl StateRow {
@@ -169,6 +186,12 @@ impl StateRow {
             c.newton_iterations.to_string(),
             c.factorisations.to_string(),
             c.relaxations.to_string(),
+            format!("{:.4e}", self.max_strain_rate),
+            format!("{:.4e}", self.mean_strain_rate),
+            format!("{:.5}", self.sliding_fraction),
+            self.rolling_fraction
+                .map(|f| format!("{f:.5}"))
+                .unwrap_or_default(),
         ]);
         cells
     }
@@ -305,6 +328,57 @@ fn create_dir(path: &Path) -> Result<(), RunError> {
         path: path.display().to_string(),
         source,
     })
+}
+
+/// Prepare `dir` to run the states of `config` from the aggregate of another run (`source`: an
+/// `aggregated.json`, or a directory holding one): the config, a copy of the aggregate and a checkpoint
+/// at the end of the aggregation, which a resumed run continues from. The aggregate must have the
+/// config's `sample.n` disks; which gas and aggregation made it is the source run's (its config is
+/// beside it), and `aggregate-source.txt` names it. Refused where `dir` already holds a run.
+pub fn start_from_aggregate(config: &Config, dir: &Path, source: &Path) -> Result<(), RunError> {
+    let file = if source.is_dir() {
+        source.join("aggregated.json")
+    } else {
+        source.to_path_buf()
+    };
+    let packing = snapshot::load(&file)?;
+    if packing.len() != config.sample.n {
+        return Err(RunError::Input {
+            path: file.display().to_string(),
+            message: format!(
+                "the aggregate holds {} disks but the config has sample.n = {}",
+                packing.len(),
+                config.sample.n
+            ),
+        });
+    }
+    let checkpoint_path = dir.join("checkpoint.json");
+    if checkpoint_path.exists() {
+        return Err(RunError::Exists {
+            dir: dir.display().to_string(),
+        });
+    }
+    create_dir(&dir.join("states"))?;
+    snapshot::write_atomic(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+    snapshot::save(&dir.join("aggregated.json"), &packing)?;
+    snapshot::save_xyz(&dir.join("aggregated.xyz"), &packing, &[])?;
+    let origin = std::fs::canonicalize(&file).unwrap_or(file);
+    snapshot::write_atomic(
+        &dir.join("aggregate-source.txt"),
+        format!("{}\n", origin.display()).as_bytes(),
+    )?;
+    write_checkpoint(
+        &checkpoint_path,
+        &Checkpoint {
+            format: "cohpack-checkpoint".into(),
+            phase: Phase::States { done: 0 },
+            aggregation_steps: 0,
+            aggregation_wall_s: 0.0,
+            rows: Vec::new(),
+            packing: SnapshotData::from_packing(&packing),
+            plan: None,
+        },
+    )
 }
 
 /// Run (or resume) sample `k` into `dir`.
@@ -473,6 +547,10 @@ fn run_sample_prefixed(
             let st = stability_check.run(&law, &packing, load);
             report.stability = Some(crate::statics::equilibrator::summary(&st));
         }
+        let mobilised = crate::analysis::structure::mobilisation(
+            &law,
+            &crate::analysis::structure::interacting_pairs(&law, &packing),
+        );
         let row = StateRow {
             index,
             stage: planned.stage.name().to_string(),
@@ -492,13 +570,18 @@ fn run_sample_prefixed(
             cell_aspect: packing.cell.lengths[0] / packing.cell.lengths[1],
             stability: report.stability,
             counts: report.counts,
+            max_strain_rate: report.strain_rate.max,
+            mean_strain_rate: report.strain_rate.mean(),
+            sliding_fraction: mobilised.sliding,
+            rolling_fraction: mobilised.rolling,
         };
         log.line(&format!(
-            "{} P* = {:.4}: Phi = {:.4}, z = {:.3}, residual {:.2e} F1, {}, {:.1} T0, {:.1} s",
+            "{} P* = {:.4}: Phi = {:.4}, z = {:.3}, largest eps_dot {:.2e}/T0, residual {:.2e} F1, {}, {:.1} T0, {:.1} s",
             planned.stage.name(),
             planned.pressure,
             row.solid_fraction,
             row.z,
+            row.max_strain_rate,
             report.residuals.relative(),
             if row.equilibrium {
                 "equilibrium"

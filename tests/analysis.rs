@@ -1285,3 +1285,39 @@ fn fits_serialise_with_the_expected_field_names() {
     let back: cohpack::analysis::fit::ConsolidationFits = serde_json::from_value(json).unwrap();
     assert_eq!(back, fits);
 }
+
+/// A contact counts as sliding when its spring is on the Coulomb cap `mu F_e`, as rolling when its
+/// moment is on `mu_R F_e`; below the cap, out of contact, or with no elastic force it counts as neither.
+#[test]
+fn mobilised_contacts_are_those_on_their_caps() {
+    use cohpack::analysis::structure::{mobilisation, InteractingPair};
+    let law = LawParams::paper(0.005);
+    let overlap = 1e-5;
+    let elastic = law.normal_stiffness * overlap;
+    let pair = |gap: f64, tangential: f64, rolling: f64| InteractingPair {
+        i: 0,
+        j: 1,
+        branch: [1.0, 0.0],
+        gap,
+        normal_force: 0.0,
+        tangential_force: tangential,
+        rolling_moment: rolling,
+    };
+    let coulomb = law.friction * elastic;
+    let cap = law.rolling_friction * elastic;
+    let pairs = [
+        pair(-overlap, coulomb, 0.0),         // sliding
+        pair(-overlap, -coulomb, -cap),       // sliding and rolling, negative sense
+        pair(-overlap, 0.999 * coulomb, cap), // rolling only
+        pair(-overlap, 0.5 * coulomb, 0.5 * cap),
+        pair(0.0, 0.0, 0.0),  // touching: no elastic force, no cap
+        pair(1e-4, 0.0, 0.0), // a distant attractive pair: not a contact
+    ];
+    let m = mobilisation(&law, &pairs);
+    assert_eq!(m.contacts, 5);
+    assert!((m.sliding - 0.4).abs() < 1e-12);
+    assert!((m.rolling.unwrap() - 0.4).abs() < 1e-12);
+    let without_rolling = mobilisation(&LawParams::paper(0.0), &pairs);
+    assert_eq!(without_rolling.rolling, None);
+    assert_eq!(mobilisation(&law, &[]).sliding, 0.0);
+}

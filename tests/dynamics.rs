@@ -312,3 +312,62 @@ fn the_parallel_force_loop_gives_the_sequential_bits() {
     assert_eq!(a.2, b.2);
     assert!(a.0 == b.0, "the states differ");
 }
+
+/// Four disks at rest, far apart, in a square cell: no contact, no kinetic stress, so the cell feels only
+/// the imposed pressure and follows its own equation alone.
+fn isolated_disks() -> Packing {
+    let grains = Grains::from_radii(vec![0.5, 0.4, 0.3, 0.45]);
+    let position = vec![[0.1, 0.1], [0.6, 0.1], [0.1, 0.6], [0.6, 0.6]];
+    Packing::at_rest(Cell::square(40.0), grains, position)
+}
+
+/// The cell equation `d eps/dt = (sigma - sigma_ext) A / (M_c L^2) - eta_c eps` with `sigma = 0`:
+/// undamped, the cell accelerates uniformly, `eps(t) = -P t / M_c`, until the cap holds it at
+/// `-max_strain_rate`; damped, it creeps towards `-P / (M_c eta_c)`, reaching
+/// `-P (1 - exp(-eta_c t)) / (M_c eta_c)`. The record of the steps has the largest rate and the
+/// time average of `|eps|`.
+#[test]
+fn the_cell_accelerates_to_its_cap_undamped_and_creeps_when_damped() {
+    let law = LawParams::paper(0.0);
+    let pressure = 0.01;
+    let load = Load::Isotropic { pressure };
+    let params = |cell_mass: f64, cell_damping: f64| DynamicsParams {
+        drag: 0.0,
+        cell_mass,
+        cell_damping,
+        max_strain_rate: 0.05,
+        ..DynamicsParams::default()
+    };
+    // Undamped: uniform acceleration, then the cap.
+    let mut p = isolated_disks();
+    let undamped = params(0.5, 0.0);
+    let mass = undamped.cell_inertia(&p.grains);
+    let mut it = Integrator::new(law, undamped, &mut p).unwrap();
+    let steps = (1.0 / it.dt).round() as u64;
+    it.run(&mut p, &load, 0.0, steps).unwrap();
+    let t = p.time;
+    for k in 0..2 {
+        assert_relative_eq!(p.strain_rate[k], -pressure * t / mass, max_relative = 1e-9);
+    }
+    let to_cap = 0.05 * mass / pressure;
+    it.run(&mut p, &load, 0.0, ((to_cap + 1.0) / it.dt) as u64)
+        .unwrap();
+    assert_eq!(p.strain_rate, [-0.05, -0.05]);
+    let record = it.strain_rate_record;
+    assert_eq!(record.max, 0.05);
+    assert_relative_eq!(record.time, p.time, max_relative = 1e-12);
+    // The time average of a ramp to the cap followed by time at the cap.
+    let expected = (0.5 * 0.05 * to_cap + 0.05 * (p.time - to_cap)) / p.time;
+    assert_relative_eq!(record.mean(), expected, max_relative = 1e-3);
+
+    // Damped: the overdamped creep of the former default cell.
+    let mut p = isolated_disks();
+    let damped = params(14.0, 1.0);
+    let mass = damped.cell_inertia(&p.grains);
+    let mut it = Integrator::new(law, damped, &mut p).unwrap();
+    it.run(&mut p, &load, 0.0, (3.0 / it.dt) as u64).unwrap();
+    let creep = pressure / mass;
+    let expected = -creep * (1.0 - (-p.time).exp());
+    assert_relative_eq!(p.strain_rate[0], expected, max_relative = 1e-3);
+    assert!(it.strain_rate_record.max < creep);
+}

@@ -208,6 +208,10 @@ fn a_summary_sets_runs_beside_the_reference_and_draws_the_curves() {
         cell_aspect: 1.0,
         stability: None,
         counts: Default::default(),
+        max_strain_rate: 0.0,
+        mean_strain_rate: 0.0,
+        sliding_fraction: 0.0,
+        rolling_fraction: None,
     };
     let mut config = Config::default();
     config.law.mu_r = 0.25;

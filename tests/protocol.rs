@@ -327,3 +327,38 @@ fn the_end_of_the_aggregation_may_change_while_it_runs() {
         .to_string();
     assert!(e.contains("aggregation.largest_cluster_fraction"), "{e}");
 }
+
+/// A run started from the aggregate of another run gives the states that run gave (the aggregate is
+/// the whole state between the two stages), and says where its aggregate came from; a run directory
+/// is not overwritten and an aggregate of another size is refused.
+#[test]
+fn a_run_from_an_aggregate_gives_the_states_of_the_run_that_made_it() {
+    use cohpack::run::start_from_aggregate;
+    let config = small_config(&["protocol.final_pressure=0.0133"]);
+    let first = tempfile::tempdir().unwrap();
+    run_sample(&config, 0, first.path(), &QUIET).unwrap();
+    let second = tempfile::tempdir().unwrap();
+    start_from_aggregate(&config, second.path(), first.path()).unwrap();
+    let resume = RunOptions {
+        resume: true,
+        progress: false,
+    };
+    let rows = run_sample(&config, 0, second.path(), &resume).unwrap().rows;
+    assert_eq!(rows.len(), 2);
+    for k in 0..2 {
+        let name = format!("states/state-{k:03}.json");
+        files_equal(&first.path().join(&name), &second.path().join(&name));
+    }
+    let source = std::fs::read_to_string(second.path().join("aggregate-source.txt")).unwrap();
+    assert!(source.contains("aggregated.json"), "{source}");
+    let again = start_from_aggregate(&config, second.path(), first.path())
+        .unwrap_err()
+        .to_string();
+    assert!(again.contains("already holds a run"), "{again}");
+    let other = tempfile::tempdir().unwrap();
+    let bigger = small_config(&["sample.n=90"]);
+    let e = start_from_aggregate(&bigger, other.path(), first.path())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("sample.n = 90"), "{e}");
+}

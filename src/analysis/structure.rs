@@ -31,6 +31,12 @@
 //! `F_N < -f_v`, *vanishing* when `|F_N| <= f_v`, *compressive* when `F_N > f_v`. The histogram is that
 //! of `F_N / <F_N>` over contacts (its sign follows that of `<F_N>`).
 //!
+//! # Mobilised contacts
+//! [`mobilisation`] counts the contacts at their Coulomb cap (`|F_T| = mu F_e`, sliding) and at their
+//! rolling cap (`|Gamma| = mu_R F_e`), to a relative `1e-9` of the cap: the return mapping of the law
+//! leaves a sliding contact's spring exactly on its cap. A contact with `F_e = 0` (at or beyond
+//! `h = 0`) has a zero cap and counts as neither.
+//!
 //! # The mean-normal-force identity (MODEL.md section 5)
 //! The trace of `sigma = (1/A) sum_c F (x) l` (the kinetic part vanishes at equilibrium) is
 //! `2 P = (1/A) sum_c F.l = (1/A) sum_c F_N |l|`, because `F_T t` is orthogonal to `l`. With
@@ -438,6 +444,43 @@ pub fn force_statistics(
         },
         histogram: histogram(&reduced, range[0], range[1], bins)?,
     })
+}
+
+/// Fractions of the closed contacts at their caps (module docs, "Mobilised contacts").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Mobilisation {
+    /// Closed contacts counted.
+    pub contacts: usize,
+    /// Fraction at the Coulomb cap `|F_T| = mu F_e`.
+    pub sliding: f64,
+    /// Fraction at the rolling cap `|Gamma| = mu_R F_e`; `None` for a law without rolling resistance.
+    pub rolling: Option<f64>,
+}
+
+/// The fractions of the closed contacts among `pairs` that are at their Coulomb and rolling caps under
+/// `law` (zero fractions when there is no contact).
+pub fn mobilisation(law: &LawParams, pairs: &[InteractingPair]) -> Mobilisation {
+    const RELATIVE: f64 = 1e-9;
+    let at_cap = |value: f64, cap: f64| cap > 0.0 && value.abs() >= cap * (1.0 - RELATIVE);
+    let (mut contacts, mut sliding, mut rolling) = (0usize, 0usize, 0usize);
+    for p in pairs.iter().filter(|p| p.in_contact()) {
+        contacts += 1;
+        let elastic = law.normal_stiffness * (-p.gap).max(0.0);
+        sliding += at_cap(p.tangential_force, law.friction * elastic) as usize;
+        rolling += at_cap(p.rolling_moment, law.rolling_friction * elastic) as usize;
+    }
+    let fraction = |k: usize| {
+        if contacts > 0 {
+            k as f64 / contacts as f64
+        } else {
+            0.0
+        }
+    };
+    Mobilisation {
+        contacts,
+        sliding: fraction(sliding),
+        rolling: law.has_rolling().then(|| fraction(rolling)),
+    }
 }
 
 /// Both sides of the mean-normal-force identity (module docs).

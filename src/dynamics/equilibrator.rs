@@ -65,6 +65,7 @@ impl DynamicEquilibrator {
             contacts: it.forces.contacts,
             counts: Default::default(),
             stability: None,
+            strain_rate: it.strain_rate_record,
         })
     }
 }

@@ -100,8 +100,51 @@ pub struct Integrator {
     pub forces: ForceState,
     /// Steps taken by this integrator.
     pub steps: u64,
-    /// Cell acceleration `d eps / dt` of the last evaluation.
-    cell_acceleration: [f64; 2],
+    /// Cell acceleration `d eps / dt` of the last evaluation (`None` before the first barostat step,
+    /// which then computes it from the forces of [`Integrator::new`]).
+    cell_acceleration: Option<[f64; 2]>,
+    /// The cell's strain rate over the steps taken (see [`StrainRateRecord`]).
+    pub strain_rate_record: StrainRateRecord,
+}
+
+/// The cell strain rate seen over a run of steps: the largest `max_k |eps_k|` and its time integral,
+/// so that a stage can report how fast its cell actually moved (against the cap and the grains' own
+/// time scales). Steps with a fixed cell count with a rate of zero.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StrainRateRecord {
+    /// Largest `max_k |eps_k|` over the steps (1/T0).
+    pub max: f64,
+    /// `integral max_k |eps_k| dt` over the steps.
+    pub integral: f64,
+    /// Time covered (T0).
+    pub time: f64,
+}
+
+impl StrainRateRecord {
+    /// Add one step of length `dt` at the strain rate `rate`.
+    #[inline]
+    pub fn add(&mut self, rate: [f64; 2], dt: f64) {
+        let r = rate[0].abs().max(rate[1].abs());
+        self.max = self.max.max(r);
+        self.integral += r * dt;
+        self.time += dt;
+    }
+
+    /// Join the record of a later run of steps.
+    pub fn join(&mut self, other: &StrainRateRecord) {
+        self.max = self.max.max(other.max);
+        self.integral += other.integral;
+        self.time += other.time;
+    }
+
+    /// Time average of `max_k |eps_k|` (1/T0); zero over no time.
+    pub fn mean(&self) -> f64 {
+        if self.time > 0.0 {
+            self.integral / self.time
+        } else {
+            0.0
+        }
+    }
 }
 
 impl Integrator {
@@ -120,7 +163,8 @@ impl Integrator {
             list: NeighborList::new(params.skin),
             forces: ForceState::new(packing.len()),
             steps: 0,
-            cell_acceleration: [0.0; 2],
+            cell_acceleration: None,
+            strain_rate_record: StrainRateRecord::default(),
         };
         it.list.build(packing, &law)?;
         crate::model::forces::compute_forces(&law, packing, &mut it.list, 0.0, &mut it.forces);
@@ -249,13 +293,26 @@ impl Integrator {
         let cap = self.params.max_strain_rate;
         let cell_mass = self.params.cell_inertia(&p.grains);
         let cell_damping = self.params.cell_damping;
+        let cell_acceleration = |p: &Packing, forces: &ForceState| {
+            let sigma = stress_tensor(p, forces);
+            let area = p.cell.area();
+            let mut acceleration = [0.0; 2];
+            for (k, (&diag, &target)) in [sigma[0], sigma[3]].iter().zip(&target).enumerate() {
+                let l = p.cell.lengths[k];
+                acceleration[k] =
+                    (diag - target) * area / (cell_mass * l * l) - cell_damping * p.strain_rate[k];
+            }
+            acceleration
+        };
         for _ in 0..n {
             // First kick with the forces of the last evaluation.
             kick(p, &self.forces, drag, half);
             if BAROSTAT {
-                for k in 0..2 {
-                    p.strain_rate[k] =
-                        (p.strain_rate[k] + half * self.cell_acceleration[k]).clamp(-cap, cap);
+                let acceleration = *self
+                    .cell_acceleration
+                    .get_or_insert_with(|| cell_acceleration(p, &self.forces));
+                for (k, a) in acceleration.iter().enumerate() {
+                    p.strain_rate[k] = (p.strain_rate[k] + half * a).clamp(-cap, cap);
                     p.cell.lengths[k] *= (p.strain_rate[k] * dt).exp();
                 }
             }
@@ -290,16 +347,13 @@ impl Integrator {
             // Second kick.
             kick(p, &self.forces, drag, half);
             if BAROSTAT {
-                let sigma = stress_tensor(p, &self.forces);
-                let area = p.cell.area();
-                for (k, (&diag, &target)) in [sigma[0], sigma[3]].iter().zip(&target).enumerate() {
-                    let l = p.cell.lengths[k];
-                    self.cell_acceleration[k] = (diag - target) * area / (cell_mass * l * l)
-                        - cell_damping * p.strain_rate[k];
-                    p.strain_rate[k] =
-                        (p.strain_rate[k] + half * self.cell_acceleration[k]).clamp(-cap, cap);
+                let acceleration = cell_acceleration(p, &self.forces);
+                for (rate, a) in p.strain_rate.iter_mut().zip(&acceleration) {
+                    *rate = (*rate + half * a).clamp(-cap, cap);
                 }
+                self.cell_acceleration = Some(acceleration);
             }
+            self.strain_rate_record.add(p.strain_rate, dt);
             p.time += dt;
             self.steps += 1;
         }

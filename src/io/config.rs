@@ -517,7 +517,10 @@ impl Config {
             check(key, value, "a finite number > 0", |x| x > 0.0)?;
         }
         for (key, value) in [
-            ("statics.relaxation_drag", st.relaxation_drag),
+            (
+                "statics.relaxation_drag",
+                st.relaxation_drag.unwrap_or(self.dynamics.drag),
+            ),
             (
                 "statics.relaxation_cell_mass_below",
                 st.relaxation_cell_mass_below,

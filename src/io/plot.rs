@@ -123,3 +123,61 @@ impl Chart<'_> {
         Ok(())
     }
 }
+
+/// Draw two columns of a CSV table (written by [`super::table::write_csv`] or any plain CSV) as a
+/// chart with a logarithmic x axis: one series per distinct value of the column `series` (or one series
+/// named after `y`), points in the table's order within a series, rows with an empty or non-numeric
+/// cell skipped. Writes `out.svg` and `out.png`.
+pub fn plot_table(
+    csv: &Path,
+    x: &str,
+    y: &str,
+    series: Option<&str>,
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
+    let err = |message: String| PlotError {
+        path: csv.display().to_string(),
+        message,
+    };
+    let (header, rows) = super::table::read_csv(csv).map_err(|e| err(e.to_string()))?;
+    let column = |name: &str| {
+        header.iter().position(|h| h == name).ok_or_else(|| {
+            err(format!(
+                "no column `{name}` (the columns are {})",
+                header.join(", ")
+            ))
+        })
+    };
+    let (cx, cy) = (column(x)?, column(y)?);
+    let cs = series.map(column).transpose()?;
+    let mut all: Vec<Series> = Vec::new();
+    for row in &rows {
+        let value = |c: usize| row.get(c).and_then(|s| s.trim().parse::<f64>().ok());
+        let (Some(px), Some(py)) = (value(cx), value(cy)) else {
+            continue;
+        };
+        if px <= 0.0 || !px.is_finite() || !py.is_finite() {
+            continue;
+        }
+        let label = match cs {
+            Some(c) => row.get(c).cloned().unwrap_or_default(),
+            None => y.to_string(),
+        };
+        match all.iter_mut().find(|s| s.label == label) {
+            Some(s) => s.points.push((px, py)),
+            None => all.push(Series {
+                label,
+                points: vec![(px, py)],
+            }),
+        }
+    }
+    let x_label = format!("{x} (log scale)");
+    Chart {
+        title,
+        x_label: &x_label,
+        y_label: y,
+        series: &all,
+    }
+    .save(out)
+}

@@ -30,6 +30,8 @@ pub struct EquilibriumReport {
     pub counts: SolverCounts,
     /// The stability check of the final state, when the solver made one.
     pub stability: Option<StabilitySummary>,
+    /// The cell's strain rate along the search (the dynamics' steps; a static solver's relaxations).
+    pub strain_rate: crate::dynamics::StrainRateRecord,
 }
 
 /// What a static solver did to reach a state.

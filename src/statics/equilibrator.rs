@@ -19,7 +19,7 @@
 //! F1 at P* = 1; the piecewise-smooth friction law, with kinks a few 1e-5 a apart, stops it farther
 //! out). The relaxation runs at its own time step (`relaxation_time_step_factor`, default 0.5 against
 //! the ramp's 0.2) and with its own masses ([`RelaxationMasses`], default uniform), which cut the cost
-//! of the path. Its drag and its cell are the dynamics' by default (`relaxation_drag` 0.2,
+//! of the path. Its drag and its cell are the dynamics' by default (`relaxation_drag` unset,
 //! `relaxation_cell_mass_below` 0), and with them the static curves agree with the dynamic ramp's
 //! within the errors of 5-sample ensembles, with and without rolling resistance: a collapse ends
 //! where the dissipation stops it, and a lighter drag (0.05) or a cell lighter at low `P*` made the
@@ -102,13 +102,12 @@ pub struct StaticParams {
     /// below about 0.8 at z = 6 ([`crate::dynamics`]); a relaxation that blows up is run again from its
     /// start at the ramp's factor.
     pub relaxation_time_step_factor: f64,
-    /// Global drag rate `gamma` (1/T0) of the dynamic relaxation; by default the ramp's `dynamics.drag`
-    /// (0.2). A lighter drag relaxes faster (the slow modes of a loose network at low P* have
-    /// frequencies of order `sqrt(P*)` / T0, which 0.2 overdamps; 0.05 took 1.7 times fewer steps
-    /// over the N = 1400 ramps), but a collapse with less dissipation goes further: with 0.05 the
-    /// static curves without rolling resistance were 0.015 denser than the dynamic ramp's on average
-    /// (validation/README.md, session 7).
-    pub relaxation_drag: f64,
+    /// Global drag rate `gamma` (1/T0) of the dynamic relaxation; unset, the ramp's `dynamics.drag`,
+    /// so that a collapse dissipates as in the dynamic ramp. A collapse with less dissipation goes
+    /// further, so a drag lighter than the ramp's makes the static curves denser than the ramp's
+    /// (validation/README.md, "The static relaxation's drag").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub relaxation_drag: Option<f64>,
     /// The disks' masses in the dynamic relaxation.
     pub relaxation_masses: RelaxationMasses,
     /// Below this `|P*|` the dynamic relaxation's cell is lighter: its mass is `dynamics.cell_mass`
@@ -139,7 +138,7 @@ impl Default for StaticParams {
             max_relaxation_time: 32.0,
             handoff: 1e-2,
             relaxation_time_step_factor: 0.5,
-            relaxation_drag: 0.2,
+            relaxation_drag: None,
             relaxation_masses: RelaxationMasses::Uniform,
             relaxation_cell_mass_below: 0.0,
             unstable_retries: 2,
@@ -293,7 +292,7 @@ impl StaticEquilibrator {
                             law: self.law,
                             params: DynamicsParams {
                                 time_step_factor,
-                                drag: self.params.relaxation_drag,
+                                drag: self.params.relaxation_drag.unwrap_or(self.dynamics.drag),
                                 cell_mass,
                                 ..self.dynamics
                             },
@@ -360,6 +359,7 @@ impl Equilibrator for StaticEquilibrator {
         let start = packing.time;
         let mut counts = SolverCounts::default();
         let mut steps = 0u64;
+        let mut strain_rate = crate::dynamics::StrainRateRecord::default();
         let mut relaxation_time = self.params.relaxation_time;
         let mut handoff = self.params.handoff.max(self.tolerance);
         // The lowest hand-off level: the criterion itself, lowered when a relaxation meets it with its
@@ -429,6 +429,7 @@ impl Equilibrator for StaticEquilibrator {
             let time = relaxation_time.min(self.max_time - (packing.time - start));
             let r = self.relax(packing, load, light_cell, handoff, time, monitor)?;
             steps += r.steps;
+            strain_rate.join(&r.strain_rate);
             // A relaxation with nothing to do at the lowest level: the state meets the criterion as
             // the relaxation measures it, yet Newton did not converge from it. No time passes in this
             // loop then, so it would never end: stop here if the state meets the criterion as the
@@ -463,6 +464,7 @@ impl Equilibrator for StaticEquilibrator {
             contacts: it.forces.contacts,
             counts,
             stability: last_stability.as_ref().map(summary),
+            strain_rate,
         })
     }
 }

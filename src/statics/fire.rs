@@ -253,6 +253,8 @@ impl Equilibrator for FireEquilibrator {
             contacts: forces.contacts,
             counts: Default::default(),
             stability: None,
+            // FIRE's cell moves in pseudo time: it has no physical strain rate.
+            strain_rate: Default::default(),
         })
     }
 }
