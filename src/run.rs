@@ -1050,6 +1050,15 @@ pub struct RunRecord {
 
 impl RunRecord {
     pub fn load(dir: &Path) -> Result<Self, RunError> {
+        if !dir.join("config.toml").exists() && !dir.join("checkpoint.json").exists() {
+            return Err(RunError::Input {
+                path: dir.display().to_string(),
+                message: "not a run directory (it has neither config.toml nor checkpoint.json: \
+                          give the --out directory of `cohpack run`, or an ensemble directory \
+                          with sample-K/ inside)"
+                    .into(),
+            });
+        }
         let config = Config::from_file(&dir.join("config.toml"), &[])?;
         let cp = read_checkpoint(&dir.join("checkpoint.json"))?;
         Ok(RunRecord {

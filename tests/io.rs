@@ -14,6 +14,16 @@ fn config_error(text: &str, overrides: &[&str]) -> String {
 }
 
 #[test]
+fn a_negative_count_is_refused_in_words() {
+    let e = config_error("", &["sample.n=-5"]);
+    assert!(
+        e.contains("sample.n") && e.contains("a whole number >= 0"),
+        "{e}"
+    );
+    assert!(!e.contains("usize"), "{e}");
+}
+
+#[test]
 fn the_shipped_configs_are_valid() {
     for name in ["quick", "fig3-rr", "fig3-norr", "fig3-rr05"] {
         let path = format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
@@ -177,7 +187,18 @@ fn the_binary_exits_non_zero_naming_the_key_and_leaves_no_output() {
         .output()
         .unwrap();
     assert!(!status.status.success());
-    assert!(String::from_utf8_lossy(&status.stderr).contains("/nonexistent/c.toml"));
+    let stderr = String::from_utf8_lossy(&status.stderr);
+    assert!(stderr.contains("/nonexistent/c.toml"), "{stderr}");
+    // Its cause is said once, not repeated as a chained cause.
+    assert!(!stderr.contains("Caused by"), "{stderr}");
+    // A directory that is not a run is said to be one.
+    let status = Command::new(env!("CARGO_BIN_EXE_cohpack"))
+        .args(["analyze", dir.path().to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!status.status.success());
+    let stderr = String::from_utf8_lossy(&status.stderr);
+    assert!(stderr.contains("not a run directory"), "{stderr}");
 }
 
 #[test]

@@ -8,15 +8,19 @@
 //! Equations, with `D = diag(eps_1, eps_2)` the cell strain rate `eps_k = dL_k/dt / L_k`:
 //! - `m_i dv_i/dt = F_i - m_i (D + gamma) v_i`, `I_i domega_i/dt = T_i - I_i gamma omega_i`,
 //!   `ds_i/dt = diag(L)^-1 v_i`; `gamma` is an optional global drag rate (zero during aggregation);
-//! - the cell (an adapted Parrinello-Rahman equation for each edge):
+//! - the cell (an adapted Parrinello-Rahman equation for each edge, docs/barostat.md):
 //!   `d eps_k / dt = (sigma_kk - sigma_ext) A / (M_c L_k^2) - eta_c eps_k`, with `M_c` the cell mass
-//!   (`cell_mass` times the mean disk mass, [`DynamicsParams::cell_inertia`]) and `eta_c` a damping
-//!   rate; `|eps_k| <= 0.05 / T0`. `A / L_k^2` is the cell's aspect ratio, so with an `M_c` that does
-//!   not grow with `N` the cell's response to a stress mismatch (its overdamped creep
-//!   `eps_k = (sigma_kk - sigma_ext) A / (M_c L_k^2 eta_c)`, its own frequency against the packing's
-//!   bulk stiffness) is the same at every system size. The cell strains every disk affinely at once,
-//!   so what sets how quasi-static a collapse is is the strain rate against the grains' own time
-//!   scales (an inertial number), not a sound crossing time of the cell.
+//!   (`cell_mass` times the mean disk mass, [`DynamicsParams::cell_inertia`]), `eta_c` a damping rate
+//!   of the cell (zero by default: the model's dissipation is in the contacts), and the cap
+//!   `|eps_k| <= max_strain_rate`. `A / L_k^2` is the cell's aspect ratio, so with an `M_c` that does
+//!   not grow with `N` the cell's response to a stress mismatch is the same at every system size. A
+//!   light undamped cell (the default) is cap-limited: it reaches the cap within a fraction of `T0`
+//!   and compresses at the cap until the packing resists, so the compression rate is the cap, or the
+//!   rate at which the packing yields where that is slower. A heavy damped cell creeps at
+//!   `(sigma_kk - sigma_ext) A / (M_c L_k^2 eta_c)` instead. The cell strains every disk affinely at
+//!   once, so what sets how quasi-static a collapse is is the strain rate against the grains' own time
+//!   scales (an inertial number), not a sound crossing time of the cell. Every step adds its
+//!   `max_k |eps_k|` to [`Integrator::strain_rate_record`].
 //! - or, for the smooth tension test (MODEL.md section 7.6, [`Integrator::run_at_strain_rate`]), an
 //!   imposed strain rate: `eps_1 = eps_2 = eps_dot`, i.e. `dL_k/dt = eps_dot L_k` on both edges, with no
 //!   barostat and no cap (the caller chooses a small rate); the stress is then measured, not controlled.
@@ -42,10 +46,12 @@ pub struct DynamicsParams {
     pub time_step_factor: f64,
     /// Global drag rate `gamma` (1/T0) while seeking equilibrium under load.
     pub drag: f64,
-    /// Cell mass `M_c` in units of the mean disk mass (intensive: the same barostat at every `N`;
-    /// 14 is 0.01 of the grain mass of N = 1400 disks, the value the ensembles were validated with).
+    /// Cell mass `M_c` in units of the mean disk mass (intensive: the same barostat at every `N`).
+    /// The default 1 is light enough that the cap, not the cell's inertia, limits a collapse, and
+    /// heavier than the lightest cell the time step integrates stably in the densest states (about
+    /// 0.2, [`crate::statics::equilibrator::stable_cell_mass`]); docs/barostat.md.
     pub cell_mass: f64,
-    /// Cell damping rate `eta_c` (1/T0).
+    /// Cell damping rate `eta_c` (1/T0); 0 by default, a dissipation the model does not have.
     pub cell_damping: f64,
     /// Cap of the cell strain rate `|dL/dt| / L` (1/T0).
     pub max_strain_rate: f64,
@@ -65,8 +71,8 @@ impl Default for DynamicsParams {
         DynamicsParams {
             time_step_factor: 0.2,
             drag: 0.2,
-            cell_mass: 14.0,
-            cell_damping: 1.0,
+            cell_mass: 1.0,
+            cell_damping: 0.0,
             max_strain_rate: 0.05,
             skin: 0.1,
         }

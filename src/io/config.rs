@@ -15,11 +15,9 @@ use std::path::Path;
 /// A configuration error: the file or key, and what was expected.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config file {path}: {source}")]
-    Read {
-        path: String,
-        source: std::io::Error,
-    },
+    /// The cause is in the message (and not chained as a source, which would print it twice).
+    #[error("cannot read config file {path}: {cause}")]
+    Read { path: String, cause: std::io::Error },
     #[error("config {origin}: {message}")]
     Parse { origin: String, message: String },
     #[error("config key `{key}`: expected {expected}, got {got}")]
@@ -30,6 +28,22 @@ pub enum ConfigError {
     },
     #[error("--set `{0}`: expected section.key=value (for example law.mu_r=0)")]
     Override(String),
+}
+
+/// A deserialisation message with the Rust type names of the expected values said in words
+/// (`expected usize` becomes `expected a whole number >= 0`).
+fn plain_type_names(message: &str) -> String {
+    [
+        ("expected usize", "expected a whole number >= 0"),
+        ("expected u64", "expected a whole number >= 0"),
+        ("expected u128", "expected a whole number >= 0"),
+        ("expected f64", "expected a number"),
+        ("expected a boolean", "expected true or false"),
+    ]
+    .iter()
+    .fold(message.to_string(), |m, (rust, plain)| {
+        m.replace(rust, plain)
+    })
 }
 
 /// Sample size and seeds.
@@ -306,9 +320,9 @@ impl Config {
 
     /// Read a TOML file, apply `--set` overrides, validate.
     pub fn from_file(path: &Path, overrides: &[String]) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
             path: path.display().to_string(),
-            source,
+            cause,
         })?;
         Self::from_toml(&text, &path.display().to_string(), overrides)
     }
@@ -328,7 +342,7 @@ impl Config {
             .try_into()
             .map_err(|e: toml::de::Error| ConfigError::Parse {
                 origin: origin.to_string(),
-                message: e.to_string(),
+                message: plain_type_names(&e.to_string()),
             })?;
         config.validate()?;
         Ok(config)
