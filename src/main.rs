@@ -143,8 +143,8 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
-    /// Stability of every equilibrium state of a run (dense eigenvalues of the symmetric tangent
-    /// stiffness; for small N): writes RUN_DIR/stability.csv.
+    /// Stability of every equilibrium state of a run (the lowest eigenvalues of the symmetric tangent
+    /// stiffness: dense up to --max-dofs unknowns, sparse above): writes RUN_DIR/stability.csv.
     Stability {
         run: PathBuf,
         /// Relative tolerance for zero modes.
@@ -489,15 +489,8 @@ fn main() -> Result<()> {
                 print_summary(&[s]);
                 return Ok(());
             }
-            let summaries = run(
-                &config,
-                &out,
-                &RunOptions {
-                    resume,
-                    progress: !quiet,
-                },
-            )
-            .with_context(|| format!("run into {}", out.display()))?;
+            let summaries = run(&config, &out, &options)
+                .with_context(|| format!("run into {}", out.display()))?;
             print_summary(&summaries);
         }
         Command::Unload {
@@ -909,7 +902,11 @@ fn main() -> Result<()> {
             }
         }
         Command::Config { config, set } => {
-            print!("{}", load_config(&config, &set)?.to_toml());
+            let config = load_config(&config, &set)?;
+            print!("{}", config.to_toml());
+            for (key, meaning) in config.unset_keys() {
+                println!("# {key} is unset: {meaning}");
+            }
         }
         Command::BenchScaling {
             criterion,

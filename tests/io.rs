@@ -14,6 +14,23 @@ fn config_error(text: &str, overrides: &[&str]) -> String {
 }
 
 #[test]
+fn the_unset_optional_keys_are_listed() {
+    let config = Config::from_toml("", "test.toml", &[]).unwrap();
+    let keys: Vec<&str> = config.unset_keys().iter().map(|(k, _)| *k).collect();
+    assert_eq!(
+        keys,
+        [
+            "aggregation.time_step_factor",
+            "statics.relaxation_drag",
+            "protocol.unload_to"
+        ]
+    );
+    let set = Config::from_toml("", "test.toml", &["statics.relaxation_drag=0.1".into()]).unwrap();
+    assert_eq!(set.unset_keys().len(), 2);
+    assert_eq!(set.statics.relaxation_drag, Some(0.1));
+}
+
+#[test]
 fn a_negative_count_is_refused_in_words() {
     let e = config_error("", &["sample.n=-5"]);
     assert!(

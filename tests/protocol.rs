@@ -349,6 +349,28 @@ fn a_run_from_an_aggregate_gives_the_states_of_the_run_that_made_it() {
         let name = format!("states/state-{k:03}.json");
         files_equal(&first.path().join(&name), &second.path().join(&name));
     }
+    // The same from the command line, with the run's own config file.
+    let third = tempfile::tempdir().unwrap();
+    let out = third.path().join("run");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_cohpack"))
+        .arg("run")
+        .arg(first.path().join("config.toml"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--from-aggregate")
+        .arg(first.path())
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    files_equal(
+        &first.path().join("states/state-001.json"),
+        &out.join("states/state-001.json"),
+    );
     let source = std::fs::read_to_string(second.path().join("aggregate-source.txt")).unwrap();
     assert!(source.contains("aggregated.json"), "{source}");
     let again = start_from_aggregate(&config, second.path(), first.path())

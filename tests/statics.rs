@@ -520,7 +520,12 @@ mod equilibrator {
         let law = LawParams::paper(0.005);
         let start = super::aggregated(&law);
         let big = start.tiled(8, 8);
+        // The key is for a heavy cell (14 mean disk masses, the former default), whose creep it speeds
+        // up; the default cell is already lighter than the floor at these pressures.
+        const HEAVY: f64 = 14.0;
         let mut e = equilibrator(law, 1e-6);
+        e.dynamics.cell_mass = HEAVY;
+        e.dynamics.cell_damping = 1.0;
         e.params.relaxation_cell_mass_below = 1.0;
         let m = e.dynamics.cell_mass;
         let at = |e: &StaticEquilibrator, p: f64, q: &Packing| {
@@ -542,7 +547,11 @@ mod equilibrator {
         let assembly = Load::Isotropic { pressure: 0.05 };
         assert!(!e.starts_near(assembly, &start).unwrap());
         let assemble = |below: f64| {
-            let (p, r) = equilibrated(law, &start, |e| e.params.relaxation_cell_mass_below = below);
+            let (p, r) = equilibrated(law, &start, |e| {
+                e.dynamics.cell_mass = HEAVY;
+                e.dynamics.cell_damping = 1.0;
+                e.params.relaxation_cell_mass_below = below;
+            });
             assert!(r.equilibrium && r.counts.relaxations >= 1, "{r:?}");
             p
         };
@@ -563,6 +572,8 @@ mod equilibrator {
         let assembled = shaken;
         let consolidate = |below: f64| {
             let mut e = equilibrator(law, 1e-6);
+            e.dynamics.cell_mass = HEAVY;
+            e.dynamics.cell_damping = 1.0;
             e.params.relaxation_cell_mass_below = below;
             let mut p = assembled.clone();
             let r = e.equilibrate(&mut p, step, &mut Silent).unwrap();

@@ -353,6 +353,25 @@ impl Config {
         Self::from_toml(QUICK, "built-in quick scenario", overrides)
     }
 
+    /// The optional keys left unset, each with what its absence means (TOML has no null, so
+    /// [`Config::to_toml`] leaves them out; `cohpack config` lists them as comments).
+    pub fn unset_keys(&self) -> Vec<(&'static str, &'static str)> {
+        let mut keys = Vec::new();
+        if self.aggregation.time_step_factor.is_none() {
+            keys.push((
+                "aggregation.time_step_factor",
+                "the dynamics' dynamics.time_step_factor",
+            ));
+        }
+        if self.statics.relaxation_drag.is_none() {
+            keys.push(("statics.relaxation_drag", "the ramp's dynamics.drag"));
+        }
+        if self.protocol.unload_to.is_none() {
+            keys.push(("protocol.unload_to", "no unloading after the consolidation"));
+        }
+        keys
+    }
+
     /// The configuration as TOML (what a run directory records).
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a config always serialises")
