@@ -371,3 +371,37 @@ fn the_cell_accelerates_to_its_cap_undamped_and_creeps_when_damped() {
     assert_relative_eq!(p.strain_rate[0], expected, max_relative = 1e-3);
     assert!(it.strain_rate_record.max < creep);
 }
+
+/// With `drag_delay`, an equilibrium search runs its first `drag_delay` T0 without the drag: the same
+/// bits as a search with no drag over that time, and other bits than one with the drag from the start.
+#[test]
+fn the_drag_waits_for_its_delay() {
+    let law = LawParams::paper(0.005);
+    let start = common::aggregating_gas(&law, 60, 2, 20.0);
+    let load = Load::Isotropic { pressure: 0.01 };
+    let search = |drag: f64, drag_delay: f64, max_time: f64| {
+        let mut p = start.clone();
+        let mut eq = DynamicEquilibrator {
+            law,
+            params: DynamicsParams {
+                drag,
+                drag_delay,
+                ..DynamicsParams::default()
+            },
+            tolerance: 1e-12,
+            check_interval: 50,
+            max_time,
+        };
+        eq.equilibrate(&mut p, load, &mut Silent).unwrap();
+        p
+    };
+    let delayed = search(2.0, 1.0, 0.9);
+    assert_eq!(delayed.position, search(0.0, 0.0, 0.9).position);
+    assert_eq!(delayed.velocity, search(0.0, 0.0, 0.9).velocity);
+    assert_ne!(delayed.velocity, search(2.0, 0.0, 0.9).velocity);
+    // After the delay the drag acts.
+    assert_ne!(
+        search(2.0, 1.0, 2.0).velocity,
+        search(0.0, 0.0, 2.0).velocity
+    );
+}

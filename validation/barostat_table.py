@@ -12,6 +12,7 @@ import csv
 import glob
 import math
 import os
+import re
 import sys
 
 
@@ -149,6 +150,28 @@ def main():
                 )
             )
         lines.append("")
+    # The figure's table: per setting and dissipation, the mean Phi against the mean largest rate.
+    family = {"": "drag 0.05 from the start", "-d0": "no drag during the collapse",
+              "-d0.2": "drag 0.2 from the start"}
+    means = {}
+    for r in rows:
+        v = r["variant"]
+        if not v.startswith("r") or "-m" in v or "-z" in v:
+            continue
+        m = re.match(r"^r([0-9.]+e-[0-9]+)(.*)$", v)
+        if m is None or m.group(2) not in family:
+            continue
+        rate, name = m.group(1), family[m.group(2)]
+        means.setdefault((r["setting"], name, rate), []).append(r)
+    with open(out + "-means.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["series", "max_strain_rate", "solid_fraction", "solid_fraction_err", "samples"])
+        for (setting, name, rate), rs in sorted(
+            means.items(), key=lambda kv: (kv[0][0], kv[0][1], float(kv[0][2]))
+        ):
+            m, e, n = mean_err([r["solid_fraction"] for r in rs])
+            x, _, _ = mean_err([r["max_strain_rate"] for r in rs])
+            w.writerow([f"{setting}: {name}", f"{x:.5g}", f"{m:.5f}", "" if math.isnan(e) else f"{e:.5f}", n])
     with open(out + "-tables.md", "w") as f:
         f.write("\n".join(lines))
     print("\n".join(lines))

@@ -1,5 +1,6 @@
-//! The dynamic ramp as an [`Equilibrator`]: integrate with the barostat (and the global drag) until the
-//! equilibrium criterion of MODEL.md section 5 holds, checked every `check_interval` steps.
+//! The dynamic ramp as an [`Equilibrator`]: integrate with the barostat (and the global drag, once
+//! `drag_delay` has passed) until the equilibrium criterion of MODEL.md section 5 holds, checked every
+//! `check_interval` steps.
 
 use super::{DynamicsParams, Integrator};
 use crate::model::stress::pressure;
@@ -46,7 +47,12 @@ impl DynamicEquilibrator {
             && packing.time - start < self.max_time
             && !stop(packing)
         {
-            it.run(packing, &load, self.params.drag, self.check_interval)?;
+            let drag = if packing.time - start < self.params.drag_delay {
+                0.0
+            } else {
+                self.params.drag
+            };
+            it.run(packing, &load, drag, self.check_interval)?;
             residuals = it.residuals(packing, &load);
             monitor.update(&Progress {
                 time: packing.time - start,

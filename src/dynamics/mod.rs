@@ -44,8 +44,13 @@ use serde::{Deserialize, Serialize};
 pub struct DynamicsParams {
     /// `dt omega_max` (see the module docs).
     pub time_step_factor: f64,
-    /// Global drag rate `gamma` (1/T0) while seeking equilibrium under load.
+    /// Global drag rate `gamma` (1/T0) while seeking equilibrium under load, after `drag_delay`.
     pub drag: f64,
+    /// Simulated time (T0) at the start of every equilibrium search during which the drag is off:
+    /// the collapse that a new load sets off runs with the contacts' own dissipation only, and the
+    /// drag then quenches the ringing of the tangential and rolling springs that the normal dashpot
+    /// leaves (docs/barostat.md). 0: the drag acts from the start.
+    pub drag_delay: f64,
     /// Cell mass `M_c` in units of the mean disk mass (intensive: the same barostat at every `N`).
     /// The default 1 is light enough that the cap, not the cell's inertia, limits a collapse, and
     /// heavier than the lightest cell the time step integrates stably in the densest states (about
@@ -53,7 +58,10 @@ pub struct DynamicsParams {
     pub cell_mass: f64,
     /// Cell damping rate `eta_c` (1/T0); 0 by default, a dissipation the model does not have.
     pub cell_damping: f64,
-    /// Cap of the cell strain rate `|dL/dt| / L` (1/T0).
+    /// Cap of the cell strain rate `|dL/dt| / L` (1/T0). The paper states `0.05 / T0` as a cap; the
+    /// rate its assemblies ran at is not stated, and it sets the assembled density: the default
+    /// `1e-3 / T0` is the measured rate whose assembled density without rolling resistance is nearest
+    /// the paper's (docs/barostat.md, validation/barostat.md).
     pub max_strain_rate: f64,
     /// Verlet skin (units of `a`).
     pub skin: f64,
@@ -70,10 +78,11 @@ impl Default for DynamicsParams {
     fn default() -> Self {
         DynamicsParams {
             time_step_factor: 0.2,
-            drag: 0.2,
+            drag: 0.05,
+            drag_delay: 200.0,
             cell_mass: 1.0,
             cell_damping: 0.0,
-            max_strain_rate: 0.05,
+            max_strain_rate: 1e-3,
             skin: 0.1,
         }
     }

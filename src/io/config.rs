@@ -457,6 +457,12 @@ impl Config {
             "a finite number > 0",
             |x| x > 0.0,
         )?;
+        check(
+            "dynamics.drag_delay",
+            d.drag_delay,
+            "a finite number >= 0",
+            |x| x >= 0.0,
+        )?;
         check("dynamics.drag", d.drag, "a finite number >= 0", |x| {
             x >= 0.0
         })?;

@@ -15,6 +15,17 @@ pub(crate) fn register_font() {
     });
 }
 
+/// `x` with three significant digits and no trailing float noise (a log axis' tick labels).
+fn significant(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let digits = 2 - x.abs().log10().floor() as i32;
+    let scale = 10f64.powi(digits);
+    let rounded = (x * scale).round() / scale;
+    format!("{}", rounded)
+}
+
 /// A named series of points.
 pub struct Series {
     pub label: String,
@@ -94,6 +105,7 @@ impl Chart<'_> {
             .map_err(|x| e(&x))?;
         chart
             .configure_mesh()
+            .x_label_formatter(&|x| significant(*x))
             .x_desc(self.x_label)
             .y_desc(self.y_label)
             .label_style(("sans-serif", 16))

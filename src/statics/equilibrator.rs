@@ -20,11 +20,11 @@
 //! out). The relaxation runs at its own time step (`relaxation_time_step_factor`, default 0.5 against
 //! the ramp's 0.2) and with its own masses ([`RelaxationMasses`], default uniform), which cut the cost
 //! of the path. Its drag and its cell are the dynamics' by default (`relaxation_drag` unset,
-//! `relaxation_cell_mass_below` 0), and with them the static curves agree with the dynamic ramp's
-//! within the errors of 5-sample ensembles, with and without rolling resistance: a collapse ends
-//! where the dissipation stops it, and a lighter drag (0.05) or a cell lighter at low `P*` made the
-//! static curves denser than the dynamic ramp's, by +0.015 on average and +0.03 to +0.06 in regime II
-//! without rolling resistance (validation/README.md, session 7). The relaxation is most of the
+//! `relaxation_cell_mass_below` 0), and its drag waits, as the ramp's does, until the state has had
+//! `dynamics.drag_delay` of relaxation time: a collapse ends where the dissipation stops it, so the
+//! relaxation must dissipate as the ramp does (with the former creeping cell and a drag from the
+//! start, a lighter relaxation drag made the static curves denser than the ramp's by +0.015 on average
+//! and +0.03 to +0.06 in regime II without rolling resistance; validation/README.md). The relaxation is most of the
 //! solver's cost (validation/tradeoff.md). A
 //! Newton run that moves a disk beyond its pair list's margin is
 //! re-referenced and continued.
@@ -263,6 +263,9 @@ impl StaticEquilibrator {
 
     /// Relax for at most `time` (T0) or until the residual is below `tolerance`, with the light cell
     /// of [`StaticParams::relaxation_cell_mass_below`] when `light_cell`.
+    /// `elapsed` is the relaxation time this state has had before (T0): the drag waits for what is left
+    /// of `dynamics.drag_delay`, as in the dynamic ramp.
+    #[allow(clippy::too_many_arguments)]
     fn relax(
         &self,
         packing: &mut Packing,
@@ -270,6 +273,7 @@ impl StaticEquilibrator {
         light_cell: bool,
         tolerance: f64,
         time: f64,
+        elapsed: f64,
         monitor: &mut dyn Monitor,
     ) -> Result<EquilibriumReport, SolverError> {
         match self.params.relaxation {
@@ -293,6 +297,7 @@ impl StaticEquilibrator {
                             params: DynamicsParams {
                                 time_step_factor,
                                 drag: self.params.relaxation_drag.unwrap_or(self.dynamics.drag),
+                                drag_delay: (self.dynamics.drag_delay - elapsed).max(0.0),
                                 cell_mass,
                                 ..self.dynamics
                             },
@@ -427,7 +432,8 @@ impl Equilibrator for StaticEquilibrator {
             }
             counts.relaxations += 1;
             let time = relaxation_time.min(self.max_time - (packing.time - start));
-            let r = self.relax(packing, load, light_cell, handoff, time, monitor)?;
+            let elapsed = packing.time - start;
+            let r = self.relax(packing, load, light_cell, handoff, time, elapsed, monitor)?;
             steps += r.steps;
             strain_rate.join(&r.strain_rate);
             // A relaxation with nothing to do at the lowest level: the state meets the criterion as

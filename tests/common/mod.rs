@@ -37,14 +37,18 @@ pub fn triangular_crystal(nx: usize, ny: usize, spacing: f64) -> Packing {
     triangular_crystal_of(nx, ny, spacing, 0.5)
 }
 
-/// A whole protocol small enough for a test: `n` disks, seed 4, the ramp 0.01 -> 0.0422 (6 states), then
-/// the `extra` overrides.
+/// A whole protocol small enough for a test: `n` disks, seed 4, the ramp 0.01 -> 0.0422 (6 states), the
+/// cell at the paper's cap `0.05 / T0` with the drag from the start, then the `extra` overrides.
 pub fn small_config(n: usize, extra: &[&str]) -> Config {
     let mut overrides: Vec<String> = vec![
         format!("sample.n={n}"),
         "sample.seed=4".into(),
         "protocol.final_pressure=0.0422".into(),
         "equilibrium.max_time=2000".into(),
+        // The protocol's mechanics, not the barostat's physics: the cell at the paper's cap and the drag
+        // from the start keep each state to seconds (the defaults spend 200 T0 drag-free per state).
+        "dynamics.max_strain_rate=0.05".into(),
+        "dynamics.drag_delay=0".into(),
     ];
     overrides.extend(extra.iter().map(|s| s.to_string()));
     Config::from_toml("", "small", &overrides).unwrap()
