@@ -221,6 +221,22 @@ struct Checkpoint {
     plan: Option<Vec<PlannedState>>,
 }
 
+impl Checkpoint {
+    /// A run that starts at its first equilibrium state from `packing` (no aggregation of its own),
+    /// with the config's plan or `plan`.
+    fn before_the_states(packing: &Packing, plan: Option<Vec<PlannedState>>) -> Checkpoint {
+        Checkpoint {
+            format: "cohpack-checkpoint".into(),
+            phase: Phase::States { done: 0 },
+            aggregation_steps: 0,
+            aggregation_wall_s: 0.0,
+            rows: Vec::new(),
+            packing: SnapshotData::from_packing(packing),
+            plan,
+        }
+    }
+}
+
 /// What a finished sample reports.
 #[derive(Clone, Debug)]
 pub struct SampleSummary {
@@ -369,15 +385,7 @@ pub fn start_from_aggregate(config: &Config, dir: &Path, source: &Path) -> Resul
     )?;
     write_checkpoint(
         &checkpoint_path,
-        &Checkpoint {
-            format: "cohpack-checkpoint".into(),
-            phase: Phase::States { done: 0 },
-            aggregation_steps: 0,
-            aggregation_wall_s: 0.0,
-            rows: Vec::new(),
-            packing: SnapshotData::from_packing(&packing),
-            plan: None,
-        },
+        &Checkpoint::before_the_states(&packing, None),
     )
 }
 
@@ -916,15 +924,7 @@ pub fn run_plan(
     snapshot::write_atomic(&out.join("config.toml"), config.to_toml().as_bytes())?;
     write_checkpoint(
         &out.join("checkpoint.json"),
-        &Checkpoint {
-            format: "cohpack-checkpoint".into(),
-            phase: Phase::States { done: 0 },
-            aggregation_steps: 0,
-            aggregation_wall_s: 0.0,
-            rows: Vec::new(),
-            packing: SnapshotData::from_packing(packing),
-            plan: Some(plan),
-        },
+        &Checkpoint::before_the_states(packing, Some(plan)),
     )?;
     resume_plan(config, out, options)
 }

@@ -1,5 +1,5 @@
-//! The `tension` command: tensile strength of the states of a consolidation run (issue 5, items 1 and
-//! 4; MODEL.md sections 7.5, 7.6 and 8; the paper's Fig. 5).
+//! The `tension` command: tensile strength of the states of a consolidation run (MODEL.md sections
+//! 7.5, 7.6 and 8; the paper's Fig. 5).
 //!
 //! For each chosen state (consolidated at `P_c*`):
 //! 1. unload it to a small pressure `P_u*` (default: the run's assembly pressure) with the run's

@@ -3,7 +3,7 @@
 //! `DIR/stress.csv` and `DIR/stress.md`; the run directories of the whole-protocol cases stay under
 //! `DIR/cases/`).
 //!
-//! The matrix (issue 7): the normal stiffness `K_N a / F0` in {1e3, 1e5, 1e7}; the rolling-resistance length
+//! The matrix: the normal stiffness `K_N a / F0` in {1e3, 1e5, 1e7}; the rolling-resistance length
 //! `mu_R / a` in {0, 0.005, 0.5}; `P*` from 1e-4 to 1e3; `N` from 2 (too small for a periodic cell: refused
 //! with the key named) to 1e5 (only the gas, the neighbour list, one force evaluation and one time step);
 //! disks exactly touching (gap 0, at the kink of the adhesion law); a floppy chain without rolling
@@ -268,9 +268,11 @@ pub fn cases(quick: bool) -> Vec<Case> {
             format!("N = {n}, P* = 0.01"),
             with(n, &["protocol.final_pressure=0.01"]),
             // Whether 5 disks fit depends on the radii drawn (the cell edge must exceed 2 (2 R_max +
-            // D0 + skin)); 2 never fit at Phi_I = 0.36.
+            // D0 + skin)); 2 never fit at Phi_I = 0.36. Five disks that fit at the start may not
+            // after the assembly's collapse: the undamped cell carries the compression on until the
+            // edge is below that bound, and the run stops there.
             if n == 5 {
-                &[Equilibrium, RefusedInput][..]
+                &[Equilibrium, RefusedInput, CellTooSmall][..]
             } else {
                 std::slice::from_ref(&expected)
             },

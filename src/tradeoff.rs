@@ -1,4 +1,4 @@
-//! Run time against error (issue 6, item 2): what each equilibrator pays for the precision of the
+//! Run time against error: what each equilibrator pays for the precision of the
 //! consolidation curve `Phi(P*)` (MODEL.md section 7.4), and how each one drives the residual of one
 //! pressure step down (MODEL.md section 5).
 //!

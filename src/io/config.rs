@@ -151,13 +151,13 @@ pub struct AggregationConfig {
     pub checkpoint_interval: f64,
     /// `dt omega_max` of the aggregation; unset, the dynamics' `dynamics.time_step_factor`. The gas has
     /// few contacts per disk, far from the stability limit of a dense packing (validation/README.md,
-    /// session 8: with 0.4 instead of 0.2, the five rr N = 1400 aggregates end at the same T0 to 1 %
-    /// and Phi(0.01) moves by +0.0000 +- 0.0014, paired; without rolling resistance +0.0013 +- 0.0034).
+    /// "The aggregation's time step").
     #[serde(skip_serializing_if = "Option::is_none")]
     pub time_step_factor: Option<f64>,
     /// The stage ends once the largest cluster holds at least this fraction of the disks. 1, the default, is
     /// MODEL.md's one cluster; below 1 the last small clusters, which wander slowly in the pores of a
-    /// network that already spans the cell, are left where they are (validation/README.md, session 9).
+    /// network that already spans the cell, are left where they are (validation/README.md, "Ending
+    /// the aggregation before the last small clusters join").
     pub largest_cluster_fraction: f64,
 }
 

@@ -11,7 +11,7 @@
 //! increasing pair order ([`super::neighbors::NeighborList::incidence`]) and the virial is summed in
 //! pair order: the same operations in the same order as the sequential loop, hence the same bits
 //! whatever the number of threads. The per-pair buffer costs memory traffic: on the 2-vCPU machine of
-//! `validation/scaling.md` two threads were slower than one (validation/README.md, session 6).
+//! `validation/scaling.md` two threads were slower than one (validation/scaling.md).
 //!
 //! `ROLLING` and `ADHESION` are compile-time switches: a scene without rolling resistance or adhesion
 //! runs a loop with that physics compiled out.

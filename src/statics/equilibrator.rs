@@ -119,8 +119,8 @@ pub struct StaticParams {
     /// relaxation). Never lighter than [`stable_cell_mass`]. Only for a packing that starts near its
     /// load ([`StaticEquilibrator::starts_near`]): the assembly of an aggregate (about stress-free under
     /// P* = 0.01) is one long collapse whose rate sets the density it ends at, and with the light cell
-    /// it ended 0.017 denser than the dynamic ramp's (validation/README.md, session 6). Off by default
-    /// since session 7: the consolidation steps' collapses, too, end denser with it (+0.007 on average
+    /// it ended 0.017 denser than the dynamic ramp's with the former creeping cell (validation/README.md).
+    /// Off by default: the consolidation steps' collapses, too, end denser with it (+0.007 on average
     /// over the ramps without rolling resistance, validation/README.md).
     pub relaxation_cell_mass_below: f64,
     /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.

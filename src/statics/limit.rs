@@ -1,6 +1,6 @@
 //! Limit load of a frozen contact network: the largest load that contact forces within the strength of
 //! the contacts can balance, as a linear program solved with `clarabel`; and the Rumpf estimate of the
-//! isotropic tensile strength (issue 5, items 2 and 3; MODEL.md sections 4, 5, 7.6 and 8).
+//! isotropic tensile strength (MODEL.md sections 4, 5, 7.6 and 8).
 //!
 //! A state's tensile strength `P_T*` (MODEL.md section 7.6) is measured by a tension test. The frozen
 //! network gives an estimate without dynamics: keep the geometry (branch vectors, gaps) fixed and ask for

@@ -1,4 +1,4 @@
-//! The static route to equilibrium: energy minimisation on the same interaction law (issue 3).
+//! The static route to equilibrium: energy minimisation on the same interaction law.
 //!
 //! - [`assemble`]: the residual and the exact sparse tangent stiffness of a load increment (incremental
 //!   friction);
