@@ -124,7 +124,7 @@ pub struct Integrator {
 
 /// The cell strain rate seen over a run of steps: the largest `max_k |eps_k|` and its time integral,
 /// so that a stage can report how fast its cell actually moved (against the cap and the grains' own
-/// time scales). Steps with a fixed cell count with a rate of zero.
+/// time scales). Steps with a fixed cell are not recorded.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StrainRateRecord {
     /// Largest `max_k |eps_k|` over the steps (1/T0).
@@ -368,7 +368,9 @@ impl Integrator {
                 }
                 self.cell_acceleration = Some(acceleration);
             }
-            self.strain_rate_record.add(p.strain_rate, dt);
+            if BAROSTAT || IMPOSED {
+                self.strain_rate_record.add(p.strain_rate, dt);
+            }
             p.time += dt;
             self.steps += 1;
         }
