@@ -1,4 +1,4 @@
-//! How each cost of cohpack grows with N: the costs of [`cohpack::benchreport::COSTS`] at
+//! How each cost of cohpack grows with N: the costs of [`cohpack::commands::bench_scaling::COSTS`] at
 //! N = 1400, 5600, 22400 and 89600 (the N = 1400 equilibrium state at P* = 1 of `configs/fig3-rr.toml`,
 //! `benches/data/rr-p1.json.gz`, tiled 1x1, 2x2, 4x4, 8x8: a tiled periodic equilibrium is still an
 //! equilibrium), as the criterion group `scaling/<cost>/<N>`.
@@ -28,13 +28,13 @@
 
 mod common;
 
-use cohpack::benchreport::{Cost, COSTS, FIRE_ITERATIONS, GROUP};
+use cohpack::commands::bench_scaling::{Cost, COSTS, FIRE_ITERATIONS, GROUP};
 use cohpack::dynamics::DynamicsParams;
+use cohpack::equilibrium::{Equilibrator, Silent};
 use cohpack::model::forces::{compute_forces, ForceState};
 use cohpack::model::law::stiffest_frequency;
 use cohpack::model::neighbors::NeighborList;
 use cohpack::model::{LawParams, Load, Packing};
-use cohpack::protocol::{Equilibrator, Silent};
 use cohpack::statics::assemble::StaticProblem;
 use cohpack::statics::fire::{FireEquilibrator, FireParams};
 use cohpack::statics::limit::{limit_load, LimitLoad};

@@ -11,8 +11,8 @@
 mod common;
 
 use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams};
+use cohpack::equilibrium::{Equilibrator, Silent};
 use cohpack::model::{LawParams, Load, Packing};
-use cohpack::protocol::{Equilibrator, Silent};
 use cohpack::statics::assemble::StaticProblem;
 use cohpack::statics::equilibrator::{StabilityCheck, StaticEquilibrator, StaticParams};
 use common::load;

@@ -1,18 +1,15 @@
 //! `cohpack`: 2D assemblies of cohesive disks in a periodic cell under controlled stress.
 //!
-//! See `README.md` for the user's view and `docs/ARCHITECTURE.md` for the design.
+//! Layers, each using only those below it (`docs/ARCHITECTURE.md`; `tests/layers.rs` checks it):
+//! [`model`] at the bottom; [`equilibrium`] (the solvers' contract) and [`analysis`] on it; [`dynamics`],
+//! then [`statics`]; [`protocol`]; [`io`] (formats); [`commands`] on top. See `README.md` for the
+//! user's view.
 
 pub mod analysis;
-pub mod benchreport;
-pub mod crossval;
+pub mod commands;
 pub mod dynamics;
-pub mod ensemble;
+pub mod equilibrium;
 pub mod io;
 pub mod model;
-pub mod peers;
 pub mod protocol;
-pub mod run;
 pub mod statics;
-pub mod strength;
-pub mod stress;
-pub mod tradeoff;

@@ -2,9 +2,10 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
+use cohpack::commands::run::{run, run_unloading, RunOptions, SampleSummary};
+use cohpack::commands::summary::{summarize, Reference};
 use cohpack::io::config::Config;
-use cohpack::io::report::{summarize, Reference};
-use cohpack::run::{run, run_unloading, RunOptions, RunRecord, SampleSummary};
+use cohpack::io::rundir::RunRecord;
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -361,7 +362,7 @@ fn load_config(config: &Option<PathBuf>, set: &[String]) -> Result<Config> {
 fn analyze_options(
     eq1_window: &str,
     figures: bool,
-) -> Result<cohpack::analysis::report::AnalyzeOptions> {
+) -> Result<cohpack::commands::analyze::AnalyzeOptions> {
     let parts: Vec<f64> = eq1_window
         .split(',')
         .map(|x| x.trim().parse::<f64>())
@@ -370,14 +371,14 @@ fn analyze_options(
     let [min, max] = parts[..] else {
         anyhow::bail!("--eq1-window `{eq1_window}`: expected two numbers MIN,MAX");
     };
-    Ok(cohpack::analysis::report::AnalyzeOptions {
+    Ok(cohpack::commands::analyze::AnalyzeOptions {
         eq1_window: cohpack::analysis::fit::PressureWindow::new(min, max),
         figures,
         ..Default::default()
     })
 }
 
-fn print_analysis(a: &cohpack::analysis::report::Analysis) {
+fn print_analysis(a: &cohpack::commands::analyze::Analysis) {
     let fit = match &a.fits.eq3 {
         Ok(f) => format!(
             "Eq. 3: lambda = {:.3} ± {:.3}, Phi_max = {:.4} ± {:.4}, alpha = {:.2} ± {:.2}, P1* = {:.3} ± {:.3}",
@@ -474,17 +475,17 @@ fn main() -> Result<()> {
                 }
                 let k = sample.unwrap_or(0);
                 let dir = if config.sample.samples > 1 {
-                    cohpack::run::sample_dir(&out, k)
+                    cohpack::io::rundir::sample_dir(&out, k)
                 } else {
                     out.clone()
                 };
-                cohpack::run::start_from_aggregate(&config, &dir, source).with_context(|| {
-                    format!("start {} from {}", dir.display(), source.display())
-                })?;
+                cohpack::commands::run::start_from_aggregate(&config, &dir, source).with_context(
+                    || format!("start {} from {}", dir.display(), source.display()),
+                )?;
                 options.resume = true;
             }
             if let Some(k) = sample {
-                let s = cohpack::run::run_one_sample(&config, k, &out, &options)
+                let s = cohpack::commands::run::run_one_sample(&config, k, &out, &options)
                     .with_context(|| format!("run sample {k} into {}", out.display()))?;
                 print_summary(&[s]);
                 return Ok(());
@@ -528,7 +529,7 @@ fn main() -> Result<()> {
             quiet,
         } => {
             let config = load_config(&config, &set)?;
-            let rows = cohpack::crossval::crossval(
+            let rows = cohpack::commands::crossval::crossval(
                 &config,
                 &out,
                 &RunOptions {
@@ -538,7 +539,7 @@ fn main() -> Result<()> {
             )
             .with_context(|| format!("cross-validation into {}", out.display()))?;
             let worst = rows.iter().map(|r| r.delta_phi().abs()).fold(0.0, f64::max);
-            let wall = |f: fn(&cohpack::crossval::CrossRow) -> f64| {
+            let wall = |f: fn(&cohpack::commands::crossval::CrossRow) -> f64| {
                 rows.iter().skip(1).map(f).sum::<f64>()
             };
             let (wd, ws) = (wall(|r| r.dynamic.wall_s), wall(|r| r.stat.wall_s));
@@ -561,7 +562,9 @@ fn main() -> Result<()> {
             resume,
             quiet,
         } => {
-            use cohpack::tradeoff::{default_variants, tradeoff, TradeoffOptions, Variant};
+            use cohpack::commands::tradeoff::{
+                default_variants, tradeoff, TradeoffOptions, Variant,
+            };
             let config = load_config(&config, &set)?;
             let variants = if variants.is_empty() {
                 default_variants(&config)
@@ -602,7 +605,7 @@ fn main() -> Result<()> {
             }
         }
         Command::Refine { run, tol } => {
-            for r in cohpack::run::refine_states(&run, tol)? {
+            for r in cohpack::commands::run::refine_states(&run, tol)? {
                 println!(
                     "state {:>3} P* = {:.4}: {} in {} iterations, residual {:.2e} -> {:.2e} F1, Phi {:.6} -> {:.6}, largest move {:.2e} a, {:.2} s",
                     r.index,
@@ -624,7 +627,7 @@ fn main() -> Result<()> {
             let law = record.config.law.params();
             let mut rows = Vec::new();
             for row in &record.rows {
-                let packing = cohpack::run::load_state(&run, row.index)?;
+                let packing = cohpack::io::rundir::load_state(&run, row.index)?;
                 let load = cohpack::model::Load::Isotropic {
                     pressure: row.p_star,
                 };
@@ -708,12 +711,12 @@ fn main() -> Result<()> {
             no_figures,
         } => {
             let options = analyze_options(&eq1_window, !no_figures)?;
-            let a = cohpack::analysis::report::analyze(&run, &options)
+            let a = cohpack::commands::analyze::analyze(&run, &options)
                 .with_context(|| format!("analyze {}", run.display()))?;
             print_analysis(&a);
         }
         Command::Merge { dirs, out, allow } => {
-            let merged = cohpack::ensemble::merge(&dirs, &out, &allow)
+            let merged = cohpack::commands::merge::merge(&dirs, &out, &allow)
                 .with_context(|| format!("merge into {}", out.display()))?;
             for m in &merged {
                 let differs = if m.differs.is_empty() {
@@ -748,26 +751,26 @@ fn main() -> Result<()> {
                         n.to_string_lossy().to_string()
                     })
                 });
-                let a = cohpack::analysis::report::analyze(dir, &options)
+                let a = cohpack::commands::analyze::analyze(dir, &options)
                     .with_context(|| format!("analyze {}", dir.display()))?;
                 print_analysis(&a);
                 analyses.push((label, a));
             }
-            let md = cohpack::analysis::report::validation_report(&analyses, &reference);
+            let md = cohpack::commands::analyze::validation_report(&analyses, &reference);
             cohpack::io::snapshot::write_atomic(&out, md.as_bytes())?;
             print!("{md}");
         }
         Command::TensionFigure { dirs, out, labels } => {
             let mut runs = Vec::new();
             for (k, dir) in dirs.iter().enumerate() {
-                let rows = cohpack::strength::read_tension_csv(&dir.join("tension.csv"))?;
+                let rows = cohpack::commands::tension::read_tension_csv(&dir.join("tension.csv"))?;
                 let label = labels.get(k).cloned().unwrap_or_else(|| {
                     dir.file_name()
                         .map_or(format!("run {k}"), |n| n.to_string_lossy().to_string())
                 });
                 runs.push((label, rows));
             }
-            cohpack::strength::tension_figure(&out, &runs)?;
+            cohpack::commands::tension::tension_figure(&out, &runs)?;
             println!(
                 "{} and .png: {} runs",
                 out.with_extension("svg").display(),
@@ -816,8 +819,8 @@ fn main() -> Result<()> {
             if !(growth.is_finite() && growth > 1.0) {
                 anyhow::bail!("--growth: expected a finite number > 1, got {growth}");
             }
-            let defaults = cohpack::strength::TensionOptions::default();
-            let options = cohpack::strength::TensionOptions {
+            let defaults = cohpack::commands::tension::TensionOptions::default();
+            let options = cohpack::commands::tension::TensionOptions {
                 states,
                 unload_to,
                 unload_solver,
@@ -826,7 +829,7 @@ fn main() -> Result<()> {
                 smooth: !no_smooth,
                 lp: !no_lp,
                 first_fraction,
-                stepwise: cohpack::protocol::tension::StepwiseParams {
+                stepwise: cohpack::protocol::tensile_test::StepwiseParams {
                     growth,
                     precision,
                     max_strain,
@@ -834,13 +837,13 @@ fn main() -> Result<()> {
                 },
                 dynamic_budget,
                 static_budget,
-                smooth_params: cohpack::protocol::tension::SmoothParams {
+                smooth_params: cohpack::protocol::tensile_test::SmoothParams {
                     rate,
                     ..defaults.smooth_params
                 },
                 progress: !quiet,
             };
-            for (csv, rows) in cohpack::strength::tension_command(&runs, &out, &options)
+            for (csv, rows) in cohpack::commands::tension::tension_command(&runs, &out, &options)
                 .with_context(|| format!("tension tests into {}", out.display()))?
             {
                 println!("{}: {} states", csv.display(), rows.len());
@@ -863,7 +866,7 @@ fn main() -> Result<()> {
             }
         }
         Command::Stress { quick, out } => {
-            let results = cohpack::stress::run_suite(quick, &out, |r| {
+            let results = cohpack::commands::stress_test::run_suite(quick, &out, |r| {
                 println!(
                     "{:<10} {:<32} {:<20} {}{} ({:.2} s)",
                     r.group,
@@ -913,10 +916,13 @@ fn main() -> Result<()> {
             out,
             conditions,
         } => {
-            let scalings = cohpack::benchreport::collect(&criterion)?;
+            let scalings = cohpack::commands::bench_scaling::collect(&criterion)?;
             let header = scaling_header(&conditions);
-            cohpack::benchreport::write_report(&scalings, &out, &header)?;
-            print!("{}", cohpack::benchreport::markdown(&scalings, ""));
+            cohpack::commands::bench_scaling::write_report(&scalings, &out, &header)?;
+            print!(
+                "{}",
+                cohpack::commands::bench_scaling::markdown(&scalings, "")
+            );
             println!("wrote {}.{{md,csv,svg,png}}", out.display());
         }
         Command::Peers {
@@ -985,8 +991,8 @@ struct PeerOptions {
 
 /// `cohpack peers` (see src/peers.rs).
 fn peers(state: &std::path::Path, out: &std::path::Path, o: &PeerOptions) -> Result<()> {
+    use cohpack::commands::peers::*;
     use cohpack::dynamics::DynamicsParams;
-    use cohpack::peers::*;
     let (tiles, steps) = (o.tiles, o.steps);
     let base = cohpack::io::snapshot::load(state)?;
     let mut law = scene_law();

@@ -2,15 +2,17 @@
 //! the tables with their columns and keys, the figures, parallel samples against samples run alone,
 //! merge, the averaging of curves, and the Table 2 report.
 
-use cohpack::analysis::report::{
+use cohpack::analysis::ensemble::{average_at_equal_pressure, CurvePoint};
+use cohpack::commands::analyze::{
     analyze, validation_report, AnalyzeOptions, CONSOLIDATION_COLUMNS, SCATTERING_COLUMNS,
     STRUCTURE_COLUMNS,
 };
-use cohpack::ensemble::{average_at_equal_pressure, merge, CurvePoint};
+use cohpack::commands::merge::merge;
+use cohpack::commands::run::{run, run_one_sample};
+use cohpack::commands::summary::Reference;
 use cohpack::io::config::Config;
-use cohpack::io::report::Reference;
+use cohpack::io::rundir::STATE_COLUMNS;
 use cohpack::io::table::read_csv;
-use cohpack::run::{run, run_one_sample, STATE_COLUMNS};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -352,7 +354,7 @@ fn analyze_writes_every_table_and_figure_of_a_run_and_an_ensemble() {
 
 #[test]
 fn an_ensemble_of_several_sizes_names_them_all() {
-    use cohpack::analysis::report::sizes_text;
+    use cohpack::commands::analyze::sizes_text;
     assert_eq!(sizes_text(&[(1400, 5)]), "1400");
     assert_eq!(
         sizes_text(&[(1400, 5), (5600, 4), (10976, 1)]),

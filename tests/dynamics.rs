@@ -3,10 +3,11 @@
 
 use approx::assert_relative_eq;
 use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
+use cohpack::equilibrium::{Equilibrator, Silent};
 use cohpack::model::law::{normal_potential, LawParams};
 use cohpack::model::{Cell, Grains, Load, Packing};
 use cohpack::protocol::aggregation::{aggregate_chunk, ClusterCheck};
-use cohpack::protocol::{gas, Equilibrator, Silent};
+use cohpack::protocol::gas;
 
 mod common;
 

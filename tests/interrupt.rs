@@ -196,7 +196,7 @@ fn a_write_that_fails_is_reported_with_the_file_and_earlier_files_stay_whole() {
     );
     assert!(stderr.contains("File too large"), "{stderr}");
     // No file under its final name is half written: every snapshot and the checkpoint read back.
-    let record = cohpack::run::RunRecord::load(&dir).unwrap();
+    let record = cohpack::io::rundir::RunRecord::load(&dir).unwrap();
     assert!(!record.rows.is_empty() && record.rows.len() < 6);
     for f in result_files(&dir) {
         if f.extension().is_some_and(|e| e == "json") {

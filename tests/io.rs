@@ -220,8 +220,8 @@ fn the_binary_exits_non_zero_naming_the_key_and_leaves_no_output() {
 
 #[test]
 fn a_summary_sets_runs_beside_the_reference_and_draws_the_curves() {
-    use cohpack::io::report::{summarize, Reference, ReferencePhi};
-    use cohpack::run::{RunRecord, StateRow};
+    use cohpack::commands::summary::{summarize, Reference, ReferencePhi};
+    use cohpack::io::rundir::{RunRecord, StateRow};
     let row = |index: usize, p: f64, phi: f64| StateRow {
         index,
         stage: if index == 0 {
@@ -310,8 +310,8 @@ fn a_disk_larger_than_half_the_cell_is_refused_with_the_disk_named() {
 #[test]
 fn a_snapshot_read_back_continues_with_the_same_bits_as_the_packing_in_memory() {
     use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams};
+    use cohpack::equilibrium::{Equilibrator, Silent};
     use cohpack::model::Load;
-    use cohpack::protocol::{Equilibrator, Silent};
     use cohpack::statics::assemble::StaticProblem;
     use cohpack::statics::newton::{relative_residual, solve_increment, NewtonParams};
     let law = LawParams::paper(0.005);
@@ -396,7 +396,7 @@ fn a_snapshot_read_back_continues_with_the_same_bits_as_the_packing_in_memory() 
 /// file named; nothing is overwritten.
 #[test]
 fn a_corrupted_or_foreign_checkpoint_stops_a_resume_with_the_file_named() {
-    use cohpack::run::{run_sample, RunOptions};
+    use cohpack::commands::run::{run_sample, RunOptions};
     let dir = tempfile::tempdir().unwrap();
     let config = Config::from_toml(
         "",
@@ -450,7 +450,7 @@ fn a_corrupted_or_foreign_checkpoint_stops_a_resume_with_the_file_named() {
     let state = dir.path().join("states/state-000.json");
     let text = std::fs::read(&state).unwrap();
     std::fs::write(&state, &text[..text.len() - 10]).unwrap();
-    let e = cohpack::run::load_state(dir.path(), 0)
+    let e = cohpack::io::rundir::load_state(dir.path(), 0)
         .unwrap_err()
         .to_string();
     assert!(e.contains("state-000.json"), "{e}");

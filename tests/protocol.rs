@@ -1,9 +1,10 @@
 //! Whole protocols on small N: the run driver end to end, determinism across thread counts, resume.
 
+use cohpack::commands::run::{refine_states, run, run_sample, run_unloading, RunOptions};
 use cohpack::io::config::Config;
+use cohpack::io::rundir::STATE_COLUMNS;
 use cohpack::io::table::read_csv;
 use cohpack::protocol::{plan, ramp, Stage};
-use cohpack::run::{refine_states, run, run_sample, run_unloading, RunOptions, STATE_COLUMNS};
 use std::path::Path;
 
 mod common;
@@ -156,7 +157,7 @@ fn a_resumed_run_gives_the_same_bits_as_an_uninterrupted_one() {
 /// with both, the curves close, the static states checked stable, the table and the figure written.
 #[test]
 fn crossval_runs_both_solvers_from_one_assembled_state() {
-    use cohpack::crossval::{crossval, CROSSVAL_COLUMNS};
+    use cohpack::commands::crossval::{crossval, CROSSVAL_COLUMNS};
     let dir = tempfile::tempdir().unwrap();
     let rows = crossval(&small_config(&[]), dir.path(), &QUIET).unwrap();
     assert_eq!(rows.len(), 6);
@@ -169,11 +170,7 @@ fn crossval_runs_both_solvers_from_one_assembled_state() {
             .stat
             .stability
             .expect("the static solver checks every state");
-        assert_ne!(
-            st.verdict,
-            cohpack::statics::stability::Verdict::Unstable,
-            "{r:?}"
-        );
+        assert_ne!(st.verdict, cohpack::equilibrium::Verdict::Unstable, "{r:?}");
     }
     assert!(rows[1..]
         .iter()
@@ -203,8 +200,8 @@ fn crossval_runs_both_solvers_from_one_assembled_state() {
 /// state by state; the one-step traces of the three equilibrators reach the reference tolerance.
 #[test]
 fn tradeoff_compares_variants_with_a_tight_static_reference() {
+    use cohpack::commands::tradeoff::{tradeoff, TradeoffOptions, Variant, TRADEOFF_COLUMNS};
     use cohpack::io::config::Solver;
-    use cohpack::tradeoff::{tradeoff, TradeoffOptions, Variant, TRADEOFF_COLUMNS};
     let dir = tempfile::tempdir().unwrap();
     let config = small_config(&["protocol.final_pressure=0.0178"]);
     let variant = |solver, tolerance| Variant {
@@ -333,7 +330,7 @@ fn the_end_of_the_aggregation_may_change_while_it_runs() {
 /// is not overwritten and an aggregate of another size is refused.
 #[test]
 fn a_run_from_an_aggregate_gives_the_states_of_the_run_that_made_it() {
-    use cohpack::run::start_from_aggregate;
+    use cohpack::commands::run::start_from_aggregate;
     let config = small_config(&["protocol.final_pressure=0.0133"]);
     let first = tempfile::tempdir().unwrap();
     run_sample(&config, 0, first.path(), &QUIET).unwrap();

@@ -97,8 +97,8 @@ fn at_the_reference_the_residual_is_the_dynamic_force_balance() {
 mod fire {
     use approx::assert_relative_eq;
     use cohpack::dynamics::DynamicsParams;
+    use cohpack::equilibrium::{Equilibrator, Silent};
     use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
-    use cohpack::protocol::{Equilibrator, Silent};
     use cohpack::statics::fire::{FireEquilibrator, FireParams};
 
     fn fire(law: LawParams, tolerance: f64) -> FireEquilibrator {
@@ -163,10 +163,9 @@ mod fire {
 }
 
 mod stability {
+    use cohpack::equilibrium::Verdict;
     use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
-    use cohpack::statics::stability::{
-        dense_stability, sparse_stability, StabilityReport, Verdict,
-    };
+    use cohpack::statics::stability::{dense_stability, sparse_stability, StabilityReport};
 
     /// The dense and the sparse route on the same state.
     fn both(law: &LawParams, p: &Packing) -> [StabilityReport; 2] {
@@ -343,14 +342,14 @@ mod newton {
 mod equilibrator {
     use approx::assert_relative_eq;
     use cohpack::dynamics::DynamicsParams;
+    use cohpack::equilibrium::Verdict;
+    use cohpack::equilibrium::{Equilibrator, EquilibriumReport, Silent};
     use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
-    use cohpack::protocol::{Equilibrator, EquilibriumReport, Silent};
     use cohpack::statics::assemble::StaticProblem;
     use cohpack::statics::equilibrator::{
         stable_cell_mass, RelaxationMasses, StabilityCheck, StaticEquilibrator, StaticParams,
     };
     use cohpack::statics::newton::{solve_increment, NewtonParams, Outcome};
-    use cohpack::statics::stability::Verdict;
 
     fn equilibrator(law: LawParams, tolerance: f64) -> StaticEquilibrator {
         StaticEquilibrator {

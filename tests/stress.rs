@@ -1,9 +1,9 @@
 //! The quick stress suite (`cohpack stress --quick`): every case ends in its expected named outcome,
 //! blown-up runs keep their last good state, and no file a case leaves holds a non-finite number.
 
+use cohpack::commands::stress_test::{run_suite, scan_for_non_finite, Outcome, STRESS_COLUMNS};
+use cohpack::io::rundir::RunRecord;
 use cohpack::io::table::read_csv;
-use cohpack::run::RunRecord;
-use cohpack::stress::{run_suite, scan_for_non_finite, Outcome, STRESS_COLUMNS};
 
 #[test]
 fn every_quick_stress_case_ends_in_its_expected_outcome_and_writes_no_nan() {

@@ -3,12 +3,12 @@
 //! the command on a tiny consolidation run (finite, positive strengths below Rumpf; the CSV columns).
 
 use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams};
+use cohpack::equilibrium::Silent;
 use cohpack::io::config::Config;
 use cohpack::model::{LawParams, Packing};
-use cohpack::protocol::tension::{
+use cohpack::protocol::tensile_test::{
     smooth_tension, stepwise_tension, GuardedDynamic, SmoothParams, StepwiseParams,
 };
-use cohpack::protocol::Silent;
 use cohpack::statics::equilibrator::{StabilityCheck, StaticEquilibrator};
 
 const SQRT3: f64 = 1.732_050_807_568_877_2;
@@ -135,7 +135,7 @@ fn a_smooth_stretch_of_the_bonded_crystal_peaks_at_its_strength() {
 /// A tiny consolidation run (N = 80, two states a decade apart) and the command over its states.
 #[test]
 fn the_tension_command_writes_finite_positive_strengths_below_rumpf_and_the_figure() {
-    use cohpack::strength::{tension_command, TensionOptions, TENSION_COLUMNS};
+    use cohpack::commands::tension::{tension_command, TensionOptions, TENSION_COLUMNS};
     let dir = tempfile::tempdir().unwrap();
     let run_dir = dir.path().join("run");
     let config = Config::from_toml(
@@ -150,11 +150,11 @@ fn the_tension_command_writes_finite_positive_strengths_below_rumpf_and_the_figu
         ],
     )
     .unwrap();
-    let options = cohpack::run::RunOptions {
+    let options = cohpack::commands::run::RunOptions {
         resume: false,
         progress: false,
     };
-    cohpack::run::run(&config, &run_dir, &options).unwrap();
+    cohpack::commands::run::run(&config, &run_dir, &options).unwrap();
     let out = dir.path().join("tension");
     let defaults = TensionOptions::default();
     let topts = TensionOptions {
@@ -190,7 +190,7 @@ fn the_tension_command_writes_finite_positive_strengths_below_rumpf_and_the_figu
     assert_eq!(cells.len(), 1);
     assert!(cells[0].iter().all(|c| !c.to_lowercase().contains("nan")));
     // Read back (for `cohpack tension-figure`): the same strengths to the table's 7 digits.
-    let back = cohpack::strength::read_tension_csv(&out.join("tension.csv")).unwrap();
+    let back = cohpack::commands::tension::read_tension_csv(&out.join("tension.csv")).unwrap();
     assert_eq!(back.len(), 1);
     let close = |a: Option<f64>, b: Option<f64>| match (a, b) {
         (Some(a), Some(b)) => (a - b).abs() <= 1e-6 * a.abs().max(1e-12),
@@ -200,7 +200,7 @@ fn the_tension_command_writes_finite_positive_strengths_below_rumpf_and_the_figu
     assert!(close(Some(back[0].rumpf), Some(r.rumpf)));
     let header_only = dir.path().join("bad.csv");
     std::fs::write(&header_only, "p_c,phi\n1,2\n").unwrap();
-    let err = cohpack::strength::read_tension_csv(&header_only).unwrap_err();
+    let err = cohpack::commands::tension::read_tension_csv(&header_only).unwrap_err();
     assert!(err.to_string().contains("expected the columns"), "{err}");
     assert!(out.join("tension.svg").exists() && out.join("tension.png").exists());
     assert!(out.join("state-001-smooth.csv").exists());
@@ -217,7 +217,7 @@ const TENSION_STATIC: bool = true;
 #[test]
 #[ignore]
 fn strengths_of_a_real_state() {
-    use cohpack::protocol::tension::unload;
+    use cohpack::protocol::tensile_test::unload;
     use cohpack::statics::equilibrator::summary;
     use cohpack::statics::limit::{limit_load, rumpf_estimate, LimitLoad};
     use std::io::Read;
@@ -274,7 +274,7 @@ fn strengths_of_a_real_state() {
         first: 0.005 * rumpf,
         ..StepwiseParams::default()
     };
-    let mut print = |s: &cohpack::protocol::tension::TensionStep| {
+    let mut print = |s: &cohpack::protocol::tensile_test::TensionStep| {
         println!(
             "  t = {:.5}{}: {} (strain {:.2e}, {:.1} T0)",
             s.tension,

@@ -1,12 +1,13 @@
 //! Analyses that read states (MODEL.md section 8): the structure and forces of a packing
 //! ([`structure`]: solid fraction, coordination with and without rattlers, force statistics, the
-//! mean-normal-force identity of MODEL.md section 5), the scattering intensity with its fractal dimension
-//! and blob size ([`scattering`]), the fits of the consolidation curve by Eqs. 1-3 ([`fit`]), and the analysis of a whole run or
-//! ensemble with its tables, figures and validation report ([`report`], `cohpack analyze`).
+//! mean-normal-force identity of MODEL.md section 5), the scattering intensity with its fractal
+//! dimension and blob size ([`scattering`]), the fits of the consolidation curve by Eqs. 1-3 ([`fit`])
+//! and the average of an ensemble's curves at equal pressure ([`ensemble`]). The `analyze` command
+//! (`crate::commands::analyze`) runs them over a run directory.
 //!
 //! Analyses never change a packing; they return plain serialisable results.
 
+pub mod ensemble;
 pub mod fit;
-pub mod report;
 pub mod scattering;
 pub mod structure;

@@ -3,9 +3,9 @@
 //! `check_interval` steps.
 
 use super::{DynamicsParams, Integrator};
+use crate::equilibrium::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
 use crate::model::stress::pressure;
 use crate::model::{LawParams, Load, Packing};
-use crate::protocol::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
 
 pub struct DynamicEquilibrator {
     pub law: LawParams,
@@ -19,18 +19,6 @@ pub struct DynamicEquilibrator {
 }
 
 impl DynamicEquilibrator {
-    /// The dynamic equilibrator of a run's config (`equilibrium` and `[dynamics]` keys).
-    pub fn from_config(config: &crate::io::config::Config) -> Self {
-        let e = &config.equilibrium;
-        DynamicEquilibrator {
-            law: config.law.params(),
-            params: config.dynamics,
-            tolerance: e.tolerance,
-            check_interval: e.check_interval,
-            max_time: e.max_time,
-        }
-    }
-
     /// Integrate until the criterion holds, the time budget is spent, or `stop` holds for the packing
     /// (checked with the criterion, every `check_interval` steps).
     pub fn equilibrate_unless(

@@ -31,9 +31,10 @@
 //! `z` contacts has modes up to about `sqrt(z) omega_max` (about 2.5 `omega_max` for `z = 6`), so the
 //! default `time_step_factor = 0.2` keeps a factor of 4 below the stability limit.
 
+use crate::equilibrium::{DynamicsError, StrainRateRecord};
 use crate::model::forces::{compute_forces_with, ForceState};
 use crate::model::law::{stiffest_frequency, LawParams};
-use crate::model::neighbors::{NeighborError, NeighborList};
+use crate::model::neighbors::NeighborList;
 use crate::model::stress::stress_tensor;
 use crate::model::{Load, Packing, Residuals};
 use serde::{Deserialize, Serialize};
@@ -88,23 +89,6 @@ impl Default for DynamicsParams {
     }
 }
 
-/// Why the dynamics stopped.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum DynamicsError {
-    #[error(transparent)]
-    Neighbors(#[from] NeighborError),
-    #[error(
-        "the integration blew up at t = {time:.4} T0 (step {step}): {reason}; the time step \
-         dt = {dt:.3e} T0 is probably past the stability limit (lower dynamics.time_step_factor)"
-    )]
-    Unstable {
-        time: f64,
-        step: u64,
-        dt: f64,
-        reason: String,
-    },
-}
-
 /// The integrator: owns the neighbour list and the forces of the last evaluation (caches only; the state
 /// is the [`Packing`]).
 pub struct Integrator {
@@ -120,46 +104,6 @@ pub struct Integrator {
     cell_acceleration: Option<[f64; 2]>,
     /// The cell's strain rate over the steps taken (see [`StrainRateRecord`]).
     pub strain_rate_record: StrainRateRecord,
-}
-
-/// The cell strain rate seen over a run of steps: the largest `max_k |eps_k|` and its time integral,
-/// so that a stage can report how fast its cell actually moved (against the cap and the grains' own
-/// time scales). Steps with a fixed cell are not recorded.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct StrainRateRecord {
-    /// Largest `max_k |eps_k|` over the steps (1/T0).
-    pub max: f64,
-    /// `integral max_k |eps_k| dt` over the steps.
-    pub integral: f64,
-    /// Time covered (T0).
-    pub time: f64,
-}
-
-impl StrainRateRecord {
-    /// Add one step of length `dt` at the strain rate `rate`.
-    #[inline]
-    pub fn add(&mut self, rate: [f64; 2], dt: f64) {
-        let r = rate[0].abs().max(rate[1].abs());
-        self.max = self.max.max(r);
-        self.integral += r * dt;
-        self.time += dt;
-    }
-
-    /// Join the record of a later run of steps.
-    pub fn join(&mut self, other: &StrainRateRecord) {
-        self.max = self.max.max(other.max);
-        self.integral += other.integral;
-        self.time += other.time;
-    }
-
-    /// Time average of `max_k |eps_k|` (1/T0); zero over no time.
-    pub fn mean(&self) -> f64 {
-        if self.time > 0.0 {
-            self.integral / self.time
-        } else {
-            0.0
-        }
-    }
 }
 
 impl Integrator {

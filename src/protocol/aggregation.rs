@@ -12,10 +12,10 @@
 //! ([`Packing::spatial_order`]): the next chunk's force loop, and the consolidation after the last one,
 //! read neighbours' data from nearby memory (a function of the state alone, so resuming keeps the bits).
 
-use crate::dynamics::{DynamicsError, DynamicsParams, Integrator};
+use crate::dynamics::{DynamicsParams, Integrator};
+use crate::equilibrium::{DynamicsError, Monitor, Progress};
 use crate::model::clusters::{find_clusters, Clusters};
 use crate::model::{LawParams, Load, Packing};
-use crate::protocol::{Monitor, Progress};
 
 /// When the clusters are counted and when the stage ends.
 #[derive(Clone, Copy, Debug, PartialEq)]

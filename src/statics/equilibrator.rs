@@ -38,15 +38,15 @@
 use super::assemble::StaticProblem;
 use super::fire::{FireEquilibrator, FireParams};
 use super::newton::{relative_residual, solve_increment, NewtonParams, Outcome};
-use super::stability::{sparse_stability, StabilityReport, Verdict};
+use super::stability::{sparse_stability, StabilityReport};
 use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
-use crate::io::config::Config;
+use crate::equilibrium::{
+    Equilibrator, EquilibriumReport, Monitor, Progress, SolverCounts, SolverError,
+    StabilitySummary, Verdict,
+};
 use crate::model::law::stiffest_frequency;
 use crate::model::stress::pressure;
 use crate::model::{Grains, LawParams, Load, Packing};
-use crate::protocol::{
-    Equilibrator, EquilibriumReport, Monitor, Progress, SolverCounts, SolverError, StabilitySummary,
-};
 use serde::{Deserialize, Serialize};
 
 /// Which relaxation carries a packing through a plastic rearrangement.
@@ -193,24 +193,6 @@ pub struct StaticEquilibrator {
 }
 
 impl StaticEquilibrator {
-    /// The static equilibrator of a run's config (`equilibrium` and `[statics]` keys).
-    pub fn from_config(config: &Config) -> Self {
-        let e = &config.equilibrium;
-        StaticEquilibrator {
-            law: config.law.params(),
-            params: config.statics,
-            dynamics: config.dynamics,
-            fire: config.fire,
-            stability: e.stability_check.then_some(StabilityCheck {
-                tolerance: e.stability_tolerance,
-                modes: e.stability_modes,
-            }),
-            tolerance: e.tolerance,
-            check_interval: e.check_interval,
-            max_time: e.max_time,
-        }
-    }
-
     fn newton(&self) -> NewtonParams {
         NewtonParams {
             max_iterations: self.params.newton_iterations,
@@ -310,7 +292,7 @@ impl StaticEquilibrator {
                 let start = packing.clone();
                 let fast = self.params.relaxation_time_step_factor;
                 let result = match relax(fast, packing, monitor) {
-                    Err(SolverError::Dynamics(crate::dynamics::DynamicsError::Unstable {
+                    Err(SolverError::Dynamics(crate::equilibrium::DynamicsError::Unstable {
                         ..
                     })) if fast > self.dynamics.time_step_factor => {
                         *packing = start;
@@ -364,7 +346,7 @@ impl Equilibrator for StaticEquilibrator {
         let start = packing.time;
         let mut counts = SolverCounts::default();
         let mut steps = 0u64;
-        let mut strain_rate = crate::dynamics::StrainRateRecord::default();
+        let mut strain_rate = crate::equilibrium::StrainRateRecord::default();
         let mut relaxation_time = self.params.relaxation_time;
         let mut handoff = self.params.handoff.max(self.tolerance);
         // The lowest hand-off level: the criterion itself, lowered when a relaxation meets it with its

@@ -17,12 +17,12 @@
 //! moments, stress; the kinetic part of the stress is not counted), never on the energy.
 
 use crate::dynamics::DynamicsParams;
+use crate::equilibrium::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
 use crate::model::forces::{compute_forces, ForceState};
 use crate::model::law::stiffest_frequency;
 use crate::model::neighbors::NeighborList;
 use crate::model::stress::pressure;
 use crate::model::{LawParams, Load, Packing, Residuals};
-use crate::protocol::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
 use serde::{Deserialize, Serialize};
 
 /// FIRE 2.0 parameters; time steps in units of the dynamics' `dt` (`time_step_factor / omega_max`).
@@ -101,7 +101,7 @@ impl Equilibrator for FireEquilibrator {
         packing.strain_rate = [0.0; 2];
         let mut list = NeighborList::new(self.dynamics.skin);
         list.build(packing, &law)
-            .map_err(crate::dynamics::DynamicsError::from)?;
+            .map_err(crate::equilibrium::DynamicsError::from)?;
         let mut forces = ForceState::new(n);
         compute_forces(&law, packing, &mut list, 0.0, &mut forces);
         let cell_force = |p: &Packing, f: &ForceState| -> [f64; 2] {
@@ -216,7 +216,7 @@ impl Equilibrator for FireEquilibrator {
                 }
                 if list.needs_rebuild(packing) {
                     list.rebuild(packing, &law)
-                        .map_err(crate::dynamics::DynamicsError::from)?;
+                        .map_err(crate::equilibrium::DynamicsError::from)?;
                 }
                 compute_forces(&law, packing, &mut list, dt, &mut forces);
                 iterations += 1;
@@ -224,7 +224,7 @@ impl Equilibrator for FireEquilibrator {
             residuals = static_residuals(packing, &forces, &load);
             if !residuals.relative().is_finite() {
                 return Err(SolverError::Dynamics(
-                    crate::dynamics::DynamicsError::Unstable {
+                    crate::equilibrium::DynamicsError::Unstable {
                         time: packing.time,
                         step: iterations,
                         dt,

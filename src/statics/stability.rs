@@ -26,30 +26,13 @@
 //!   them are floppy or negative the count is a lower bound (`saturated`).
 
 use super::assemble::StaticProblem;
+use crate::equilibrium::Verdict;
 use crate::model::{LawParams, Load, Packing};
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::solvers::Llt;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, MatMut, Par, Side};
 use serde::Serialize;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Verdict {
-    Stable,
-    Marginal,
-    Unstable,
-}
-
-impl Verdict {
-    pub fn name(&self) -> &'static str {
-        match self {
-            Verdict::Stable => "stable",
-            Verdict::Marginal => "marginal",
-            Verdict::Unstable => "unstable",
-        }
-    }
-}
 
 #[derive(Clone, Debug, Serialize)]
 pub struct StabilityReport {

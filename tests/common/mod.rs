@@ -1,12 +1,13 @@
 //! What the integration tests share: hand-made packings and small run configurations.
 #![allow(dead_code)] // each test file uses a part of it
 
+use cohpack::commands::run::RunOptions;
 use cohpack::dynamics::DynamicsParams;
+use cohpack::equilibrium::Silent;
 use cohpack::io::config::Config;
 use cohpack::model::{LawParams, Packing};
 use cohpack::protocol::aggregation::{aggregate_chunk, ClusterCheck};
-use cohpack::protocol::{gas, Silent};
-use cohpack::run::RunOptions;
+use cohpack::protocol::gas;
 
 /// A gas of `n` disks (solid fraction 0.36, speed 0.05, RNG stream `seed`) after `time` T0 of ballistic
 /// aggregation: contacts with tangential and rolling history, attractive pairs.

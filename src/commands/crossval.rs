@@ -7,12 +7,13 @@
 //! - `dynamic/`, `static/`: the consolidation ramp from that assembled state with each solver;
 //! - `crossval.csv` (columns [`CROSSVAL_COLUMNS`]) and `crossval.svg` / `crossval.png`, Phi(P*) from both.
 
+use crate::commands::run::{run_plan, run_sample, RunOptions, SampleSummary};
 use crate::io::config::{Config, Solver};
 use crate::io::plot::{Chart, Series};
+use crate::io::rundir::{load_state, RunError, StateRow};
 use crate::io::table::write_csv;
 use crate::model::{Load, Packing};
 use crate::protocol::{ramp, PlannedState, Stage};
-use crate::run::{load_state, run_plan, run_sample, RunError, RunOptions, SampleSummary, StateRow};
 use crate::statics::assemble::StaticProblem;
 use crate::statics::newton::relative_residual;
 use std::path::Path;

@@ -2,7 +2,7 @@
 //! consolidation curve `Phi(P*)` (MODEL.md section 7.4), and how each one drives the residual of one
 //! pressure step down (MODEL.md section 5).
 //!
-//! 1. Curves. From one assembled state (`DIR/assembly`, as in [`crate::crossval`]), the consolidation
+//! 1. Curves. From one assembled state (`DIR/assembly`, as in [`crate::commands::crossval`]), the consolidation
 //!    ramp is run with every [`Variant`] (dynamic ramp at several strain-rate caps and tolerances, static
 //!    solver at several tolerances, FIRE if asked) into `DIR/<variant>/` (resumable run directories),
 //!    and compared state by state with a reference: the static solver converged to a tight tolerance
@@ -22,13 +22,14 @@
 //!    reference tolerance or its time budget: `DIR/step-trace.csv` (method, wall_s, sim_time, steps,
 //!    relative_residual) and `DIR/step-trace.svg/.png`.
 
-use crate::crossval::{assembled_start, consolidation_plan};
+use crate::commands::crossval::{assembled_start, consolidation_plan};
+use crate::commands::run::{equilibrator, run_plan, RunOptions};
+use crate::equilibrium::{Equilibrator, Monitor, Progress};
 use crate::io::config::{Config, Solver};
 use crate::io::figures::{Curve, Plot, Style};
+use crate::io::rundir::{load_state, RunError, StateRow};
 use crate::io::table::write_csv;
 use crate::model::Load;
-use crate::protocol::{Equilibrator, Monitor, Progress};
-use crate::run::{equilibrator, load_state, run_plan, RunError, RunOptions, StateRow};
 use crate::statics::equilibrator::StaticEquilibrator;
 use std::path::Path;
 use std::time::Instant;
@@ -289,7 +290,7 @@ pub fn step_traces(
             "static (Newton + relaxation)",
             Box::new(StaticEquilibrator {
                 stability: None,
-                ..StaticEquilibrator::from_config(&c)
+                ..crate::commands::run::static_equilibrator(&c)
             }),
         ),
     ];

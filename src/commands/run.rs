@@ -1,241 +1,27 @@
-//! The run driver: gas, aggregation, assembly, consolidation and unloading for one sample, with its
-//! files, checkpoints and progress (the protocols themselves live in [`crate::protocol`]).
-//!
-//! Layout of a run directory:
-//! - `config.toml`: the resolved configuration;
-//! - `states.csv`: one row per equilibrium state (columns in [`STATE_COLUMNS`]);
-//! - `states/state-NNN.json` (restartable snapshot) and `states/state-NNN.xyz` (extended XYZ) per state;
-//! - `aggregated.json` / `aggregated.xyz`: the single cluster at the end of aggregation;
-//! - `checkpoint.json`: what `--resume` continues from (rewritten atomically after every aggregation
-//!   chunk and every state). Every file is written atomically.
+//! The `run` command's driver: gas, aggregation, assembly, consolidation and unloading for one sample,
+//! with its files ([`crate::io::rundir`]), checkpoints and progress (the protocols themselves live in
+//! [`crate::protocol`]); and the equilibrators a config names.
 //!
 //! A resumed run gives the same bits as an uninterrupted one: each stage and each aggregation chunk starts
 //! from the saved state alone.
 
 use crate::dynamics::DynamicEquilibrator;
+use crate::equilibrium::{Equilibrator, Monitor, Progress, SolverError};
 use crate::io::config::{Config, ConfigError, Solver};
-use crate::io::snapshot::{self, SnapshotData, SnapshotError};
+use crate::io::rundir::{
+    create_dir, load_state, read_checkpoint, sample_dir, write_checkpoint, write_states,
+    Checkpoint, Phase, RunError, RunRecord, StateRow,
+};
+use crate::io::snapshot::{self, SnapshotData};
 use crate::io::table::write_csv;
 use crate::model::{Load, Packing};
 use crate::protocol::aggregation::aggregate_chunk;
-use crate::protocol::{
-    gas, plan, Equilibrator, Monitor, PlannedState, Progress, SolverCounts, SolverError,
-    StabilitySummary,
-};
+use crate::protocol::{gas, plan, PlannedState};
 use crate::statics::equilibrator::{StabilityCheck, StaticEquilibrator};
 use crate::statics::fire::FireEquilibrator;
-use crate::statics::stability::Verdict;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Columns of `states.csv`.
-pub const STATE_COLUMNS: [&str; 28] = [
-    "index",
-    "stage",
-    "p_star",
-    "pressure",
-    "solid_fraction",
-    "z",
-    "contacts",
-    "max_force_residual",
-    "max_moment_residual",
-    "max_stress_residual",
-    "force_scale",
-    "equilibrium",
-    "steps",
-    "sim_time",
-    "wall_s",
-    "cell_aspect",
-    "lowest_eigenvalue",
-    "floppy_modes",
-    "negative_modes",
-    "stability",
-    "stable",
-    "newton_iterations",
-    "factorisations",
-    "relaxations",
-    "max_strain_rate",
-    "mean_strain_rate",
-    "sliding_fraction",
-    "rolling_fraction",
-];
-
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    #[error(transparent)]
-    Snapshot(#[from] SnapshotError),
-    #[error(transparent)]
-    Solver(#[from] SolverError),
-    /// A solver failure in a run: the run stops, the stage in progress is not written, and the last
-    /// good state is what the checkpoint holds.
-    #[error("{error}; the run stopped and wrote nothing of this stage: {kept}")]
-    Stopped { error: SolverError, kept: String },
-    #[error(transparent)]
-    Gas(#[from] gas::GasError),
-    #[error("cannot create directory {path}: {source}")]
-    Directory {
-        path: String,
-        source: std::io::Error,
-    },
-    #[error(
-        "{dir} already holds a run (checkpoint.json): pass --resume to continue it, or choose another --out"
-    )]
-    Exists { dir: String },
-    #[error(
-        "the config differs from the one {dir} was started with (key `{key}`); on resume only protocol.final_pressure and protocol.unload_to may change, and while aggregating aggregation.max_time and aggregation.largest_cluster_fraction"
-    )]
-    ConfigMismatch { dir: String, key: String },
-    #[error(
-        "aggregation did not end: {clusters} clusters after {time:.0} T0 (aggregation.max_time); \
-         the last state is kept in {checkpoint}: resume with a larger aggregation.max_time, or a lower \
-         aggregation.largest_cluster_fraction"
-    )]
-    Aggregation {
-        clusters: usize,
-        time: f64,
-        checkpoint: String,
-    },
-    #[error("checkpoint {path}: {message}")]
-    Checkpoint { path: String, message: String },
-    #[error("{path}: {message}")]
-    Input { path: String, message: String },
-    #[error(transparent)]
-    Plot(#[from] crate::io::plot::PlotError),
-}
-
-/// One row of `states.csv`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct StateRow {
-    pub index: usize,
-    pub stage: String,
-    pub p_star: f64,
-    pub pressure: f64,
-    pub solid_fraction: f64,
-    pub z: f64,
-    pub contacts: usize,
-    pub max_force_residual: f64,
-    pub max_moment_residual: f64,
-    pub max_stress_residual: f64,
-    pub force_scale: f64,
-    pub equilibrium: bool,
-    pub steps: u64,
-    pub sim_time: f64,
-    pub wall_s: f64,
-    pub cell_aspect: f64,
-    /// The stability check (absent when it was not made).
-    #[serde(default)]
-    pub stability: Option<StabilitySummary>,
-    /// The static solver's counts.
-    #[serde(default)]
-    pub counts: SolverCounts,
-    /// The cell's strain rate during the stage: its largest and its time-averaged `max_k |eps_k|`
-    /// (1/T0; the static solver's from its relaxations, zero when it had none).
-    #[serde(default)]
-    pub max_strain_rate: f64,
-    #[serde(default)]
-    pub mean_strain_rate: f64,
-    /// Fractions of the closed contacts at their Coulomb and rolling caps
-    /// ([`crate::analysis::structure::mobilisation`]; `rolling_fraction` absent without rolling
-    /// resistance).
-    #[serde(default)]
-    pub sliding_fraction: f64,
-    #[serde(default)]
-    pub rolling_fraction: Option<f64>,
-}
-
-impl StateRow {
-    fn cells(&self) -> Vec<String> {
-        let mut cells = vec![
-            self.index.to_string(),
-            self.stage.clone(),
-            format!("{:.6}", self.p_star),
-            format!("{:.6e}", self.pressure),
-            format!("{:.6}", self.solid_fraction),
-            format!("{:.4}", self.z),
-            self.contacts.to_string(),
-            format!("{:.3e}", self.max_force_residual),
-            format!("{:.3e}", self.max_moment_residual),
-            format!("{:.3e}", self.max_stress_residual),
-            format!("{:.4}", self.force_scale),
-            self.equilibrium.to_string(),
-            self.steps.to_string(),
-            format!("{:.3}", self.sim_time),
-            format!("{:.3}", self.wall_s),
-            format!("{:.5}", self.cell_aspect),
-        ];
-        match &self.stability {
-            Some(st) => cells.extend([
-                // An eigenvalue that could not be computed is an empty cell, never `NaN`.
-                if st.lowest_eigenvalue.is_finite() {
-                    format!("{:.6e}", st.lowest_eigenvalue)
-                } else {
-                    String::new()
-                },
-                format!("{}{}", st.floppy_modes, if st.saturated { "+" } else { "" }),
-                st.negative_modes.to_string(),
-                st.verdict.name().to_string(),
-                (st.verdict != Verdict::Unstable).to_string(),
-            ]),
-            None => cells.extend(std::iter::repeat_n(String::new(), 5)),
-        }
-        let c = &self.counts;
-        cells.extend([
-            c.newton_iterations.to_string(),
-            c.factorisations.to_string(),
-            c.relaxations.to_string(),
-            format!("{:.4e}", self.max_strain_rate),
-            format!("{:.4e}", self.mean_strain_rate),
-            format!("{:.5}", self.sliding_fraction),
-            self.rolling_fraction
-                .map(|f| format!("{f:.5}"))
-                .unwrap_or_default(),
-        ]);
-        cells
-    }
-}
-
-/// Where a sample stands.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase", tag = "phase")]
-pub enum Phase {
-    /// Aggregating; the packing is the gas at the end of the last chunk.
-    Aggregation,
-    /// `done` states of the plan are finished; the packing is the last of them (or the aggregate).
-    States { done: usize },
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Checkpoint {
-    format: String,
-    phase: Phase,
-    aggregation_steps: u64,
-    aggregation_wall_s: f64,
-    rows: Vec<StateRow>,
-    packing: SnapshotData,
-    /// The states to reach, when they are not the config's plan (an unloading run from a saved state).
-    #[serde(default)]
-    plan: Option<Vec<PlannedState>>,
-}
-
-impl Checkpoint {
-    /// A run that starts at its first equilibrium state from `packing` (no aggregation of its own),
-    /// with the config's plan or `plan`.
-    fn before_the_states(packing: &Packing, plan: Option<Vec<PlannedState>>) -> Checkpoint {
-        Checkpoint {
-            format: "cohpack-checkpoint".into(),
-            phase: Phase::States { done: 0 },
-            aggregation_steps: 0,
-            aggregation_wall_s: 0.0,
-            rows: Vec::new(),
-            packing: SnapshotData::from_packing(packing),
-            plan,
-        }
-    }
-}
 
 /// What a finished sample reports.
 #[derive(Clone, Debug)]
@@ -274,18 +60,13 @@ pub fn run(
         .collect()
 }
 
-/// The directory of sample `k` in an ensemble directory: `out/sample-K`.
-pub fn sample_dir(out: &Path, k: usize) -> PathBuf {
-    out.join(format!("sample-{k}"))
-}
-
 fn sample_prefix(k: usize) -> String {
     format!("[sample {k}] ")
 }
 
 /// Run (or resume) sample `k` of the config alone into `out/sample-K` (the directory it has in the whole
 /// ensemble run into `out`): the same bits as in the ensemble, so that an ensemble can be spread over
-/// jobs (`cohpack run --sample K`) and joined by [`crate::ensemble::merge`].
+/// jobs (`cohpack run --sample K`) and joined by [`crate::commands::merge::merge`].
 pub fn run_one_sample(
     config: &Config,
     k: usize,
@@ -337,13 +118,6 @@ pub fn initial_gas(config: &Config, k: usize) -> Result<Packing, RunError> {
         }));
     }
     Ok(packing)
-}
-
-fn create_dir(path: &Path) -> Result<(), RunError> {
-    std::fs::create_dir_all(path).map_err(|source| RunError::Directory {
-        path: path.display().to_string(),
-        source,
-    })
 }
 
 /// Prepare `dir` to run the states of `config` from the aggregate of another run (`source`: an
@@ -640,32 +414,6 @@ fn stopped(error: SolverError, checkpoint_path: &Path, checkpoint: &Checkpoint) 
     RunError::Stopped { error, kept }
 }
 
-fn write_states(dir: &Path, rows: &[StateRow]) -> Result<(), RunError> {
-    let cells: Vec<Vec<String>> = rows.iter().map(StateRow::cells).collect();
-    Ok(write_csv(&dir.join("states.csv"), &STATE_COLUMNS, &cells)?)
-}
-
-fn write_checkpoint(path: &Path, cp: &Checkpoint) -> Result<(), RunError> {
-    let json = serde_json::to_vec(cp).expect("checkpoint serialises");
-    Ok(snapshot::write_atomic(path, &json)?)
-}
-
-fn read_checkpoint(path: &Path) -> Result<Checkpoint, RunError> {
-    let bad = |message: String| RunError::Checkpoint {
-        path: path.display().to_string(),
-        message,
-    };
-    let bytes = std::fs::read(path).map_err(|e| bad(e.to_string()))?;
-    let cp: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| bad(e.to_string()))?;
-    if cp.format != "cohpack-checkpoint" {
-        return Err(bad(format!(
-            "format `{}` (expected `cohpack-checkpoint`)",
-            cp.format
-        )));
-    }
-    Ok(cp)
-}
-
 /// A run may be resumed with a config that differs from the stored one only in the end of its loading
 /// programme (`protocol.final_pressure`, `protocol.unload_to`), and only while the states already done are
 /// the first states of the new plan: that extends a ramp, or adds an unloading ramp, to a finished run.
@@ -891,7 +639,7 @@ pub fn run_unloading(
 /// `[statics]`).
 pub fn equilibrator(config: &Config, solver: Solver) -> Box<dyn Equilibrator> {
     match solver {
-        Solver::Dynamic => Box::new(DynamicEquilibrator::from_config(config)),
+        Solver::Dynamic => Box::new(dynamic_equilibrator(config)),
         Solver::Fire => Box::new(FireEquilibrator {
             law: config.law.params(),
             params: config.fire,
@@ -899,7 +647,38 @@ pub fn equilibrator(config: &Config, solver: Solver) -> Box<dyn Equilibrator> {
             tolerance: config.equilibrium.tolerance,
             check_interval: config.equilibrium.check_interval,
         }),
-        Solver::Static => Box::new(StaticEquilibrator::from_config(config)),
+        Solver::Static => Box::new(static_equilibrator(config)),
+    }
+}
+
+/// The dynamic equilibrator of a run's config (`equilibrium` and `[dynamics]` keys).
+pub fn dynamic_equilibrator(config: &Config) -> DynamicEquilibrator {
+    let e = &config.equilibrium;
+    DynamicEquilibrator {
+        law: config.law.params(),
+        params: config.dynamics,
+        tolerance: e.tolerance,
+        check_interval: e.check_interval,
+        max_time: e.max_time,
+    }
+}
+
+/// The static equilibrator of a run's config (`equilibrium`, `[dynamics]`, `[fire]` and `[statics]`
+/// keys).
+pub fn static_equilibrator(config: &Config) -> StaticEquilibrator {
+    let e = &config.equilibrium;
+    StaticEquilibrator {
+        law: config.law.params(),
+        params: config.statics,
+        dynamics: config.dynamics,
+        fire: config.fire,
+        stability: e.stability_check.then_some(StabilityCheck {
+            tolerance: e.stability_tolerance,
+            modes: e.stability_modes,
+        }),
+        tolerance: e.tolerance,
+        check_interval: e.check_interval,
+        max_time: e.max_time,
     }
 }
 
@@ -1038,38 +817,4 @@ pub fn refine_states(dir: &Path, tolerance: f64) -> Result<Vec<RefinedState>, Ru
         &cells,
     )?;
     Ok(out)
-}
-
-/// What a run directory holds: its config, its states so far and the aggregation's wall time.
-#[derive(Clone, Debug)]
-pub struct RunRecord {
-    pub config: Config,
-    pub rows: Vec<StateRow>,
-    pub aggregation_wall_s: f64,
-}
-
-impl RunRecord {
-    pub fn load(dir: &Path) -> Result<Self, RunError> {
-        if !dir.join("config.toml").exists() && !dir.join("checkpoint.json").exists() {
-            return Err(RunError::Input {
-                path: dir.display().to_string(),
-                message: "not a run directory (it has neither config.toml nor checkpoint.json: \
-                          give the --out directory of `cohpack run`, or an ensemble directory \
-                          with sample-K/ inside)"
-                    .into(),
-            });
-        }
-        let config = Config::from_file(&dir.join("config.toml"), &[])?;
-        let cp = read_checkpoint(&dir.join("checkpoint.json"))?;
-        Ok(RunRecord {
-            config,
-            rows: cp.rows,
-            aggregation_wall_s: cp.aggregation_wall_s,
-        })
-    }
-}
-
-/// Load the packing of a run directory's state `index`.
-pub fn load_state(dir: &Path, index: usize) -> Result<Packing, SnapshotError> {
-    snapshot::load(&dir.join(format!("states/state-{index:03}.json")))
 }

@@ -28,12 +28,11 @@
 //! - the solver failed with an error ([`Loss::SolverFailure`]; e.g. a blow-up of a runaway state).
 
 use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
+use crate::equilibrium::{
+    Equilibrator, EquilibriumReport, Monitor, Progress, SolverError, StabilitySummary, Verdict,
+};
 use crate::model::stress::pressure;
 use crate::model::{LawParams, Load, Packing};
-use crate::protocol::{
-    Equilibrator, EquilibriumReport, Monitor, Progress, SolverError, StabilitySummary,
-};
-use crate::statics::stability::Verdict;
 use serde::Serialize;
 
 /// Linear cell strain `max_k |ln(L_k / L_k^ref)|` of `packing` from `reference` (cell edge lengths).

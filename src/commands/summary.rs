@@ -4,7 +4,7 @@
 
 use crate::io::config::Config;
 use crate::io::plot::{Chart, Series};
-use crate::run::{RunError, RunRecord};
+use crate::io::rundir::{RunError, RunRecord};
 use serde::Deserialize;
 use std::fmt::Write;
 use std::path::Path;

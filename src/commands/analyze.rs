@@ -32,7 +32,7 @@
 //! # Ensembles
 //! For an ensemble directory (`sample-K/` subdirectories), every sample is analysed into its own
 //! `sample-K/analysis/`; the ensemble's `analysis/structure.csv` holds the averages at equal `(stage, P*)`
-//! of the per-sample quantities ([`crate::ensemble::average_at_equal_pressure`]) with an `_err` column
+//! of the per-sample quantities ([`crate::analysis::ensemble::average_at_equal_pressure`]) with an `_err` column
 //! (standard error) beside each and the number of samples; `scattering.csv` gathers the samples' spectra
 //! with a `sample` column first; the consolidation curve fitted is the average one (mean `Phi`), and the
 //! force and scattering figures are those of the first sample.
@@ -43,6 +43,7 @@
 //! for one sample); Eq. 1 is fitted on `eq1_window` (regime II, by default `0.02 <= P* <= 0.2`), Eq. 3
 //! on every loading state at or above Eq. 1's `P0*` ([`crate::analysis::fit::fit_consolidation`]).
 
+use crate::analysis::ensemble::{average_at_equal_pressure, CurvePoint};
 use crate::analysis::fit::{
     fit_eq1, fit_eq3, AssembledState, ConsolidationCurve, Eq1Fit, Eq3Fit, PressureWindow,
 };
@@ -53,11 +54,11 @@ use crate::analysis::scattering::{
 use crate::analysis::structure::{
     analyse_structure, interacting_pairs, vanishing_threshold, StructureError, StructureParams,
 };
-use crate::ensemble::{average_at_equal_pressure, is_ensemble, sample_dirs, CurvePoint};
 use crate::io::figures::{Curve, ForceNetwork, Plot, Style};
+use crate::io::rundir::{is_ensemble, sample_dirs};
+use crate::io::rundir::{load_state, RunError, RunRecord, StateRow};
 use crate::io::snapshot::{write_atomic, SnapshotError};
 use crate::io::table::write_csv;
-use crate::run::{load_state, RunError, RunRecord, StateRow};
 use rayon::prelude::*;
 use serde::Serialize;
 use serde_json::{json, Value};
@@ -940,7 +941,7 @@ fn reference_cell(v: f64, e: Option<f64>, digits: usize) -> String {
 /// the reference values for the same `mu_R/a` (from the reference file, never from the code).
 pub fn validation_report(
     analyses: &[(String, Analysis)],
-    reference: &crate::io::report::Reference,
+    reference: &crate::commands::summary::Reference,
 ) -> String {
     use std::fmt::Write;
     let mut md = String::new();

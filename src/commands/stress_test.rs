@@ -15,13 +15,14 @@
 //! `quick` picks the small cases (a few seconds in all, run as tests in `tests/stress.rs`); the full
 //! suite adds larger `N`, ramps over the whole range of `P*` and the static equilibrator on stiff grains.
 
-use crate::dynamics::{DynamicEquilibrator, DynamicsError, DynamicsParams, Integrator};
+use crate::commands::run::{run_sample, RunOptions};
+use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
+use crate::equilibrium::{DynamicsError, Equilibrator, EquilibriumReport, Silent, SolverError};
 use crate::io::config::Config;
+use crate::io::rundir::RunError;
 use crate::io::snapshot::{self, SnapshotData};
 use crate::io::table::write_csv;
 use crate::model::{Cell, Grains, LawParams, Load, Packing};
-use crate::protocol::{Equilibrator, EquilibriumReport, Silent, SolverError};
-use crate::run::{run_sample, RunError, RunOptions};
 use crate::statics::assemble::StaticProblem;
 use crate::statics::equilibrator::{StabilityCheck, StaticEquilibrator, StaticParams};
 use crate::statics::fire::FireParams;
@@ -699,7 +700,7 @@ fn protocol_case(sets: &[String], dir: &Path, r: &mut CaseResult) {
                 _ => Outcome::Failed,
             };
             r.detail = e.to_string();
-            if let Ok(record) = crate::run::RunRecord::load(dir) {
+            if let Ok(record) = crate::io::rundir::RunRecord::load(dir) {
                 r.states = record.rows.len();
             }
         }
@@ -765,7 +766,7 @@ fn setup_case(n: usize, r: &mut CaseResult) {
         }
     };
     let t0 = Instant::now();
-    let mut packing = match crate::run::initial_gas(&config, 0) {
+    let mut packing = match crate::commands::run::initial_gas(&config, 0) {
         Ok(p) => p,
         Err(e) => {
             r.outcome = Outcome::RefusedInput;

@@ -38,7 +38,8 @@
 //! before the clock starts, as LAMMPS' "Loop time" leaves out its set-up), for this scene and for the full
 //! model (adhesion, rolling resistance, the state's own contact history).
 
-use crate::dynamics::{DynamicsError, DynamicsParams, Integrator};
+use crate::dynamics::{DynamicsParams, Integrator};
+use crate::equilibrium::DynamicsError;
 use crate::model::stress::pressure;
 use crate::model::{LawParams, Load, Packing};
 use std::fmt::Write as _;

@@ -3,11 +3,11 @@
 //!
 //! For each chosen state (consolidated at `P_c*`):
 //! 1. unload it to a small pressure `P_u*` (default: the run's assembly pressure) with the run's
-//!    steps per decade ([`crate::protocol::tension::unload`]; the static equilibrator by default);
+//!    steps per decade ([`crate::protocol::tensile_test::unload`]; the static equilibrator by default);
 //! 2. on the unloaded state: the Rumpf estimate ([`rumpf_estimate`]), the limit load of the frozen
 //!    network ([`limit_load`] with [`LimitLoad::IsotropicTension`]), the stepwise test with the dynamic
 //!    equilibrator ([`GuardedDynamic`]) and with the static one (stability required), and the smooth
-//!    stretch ([`crate::protocol::tension`]);
+//!    stretch ([`crate::protocol::tensile_test`]);
 //! 3. write `DIR/tension.csv` ([`TENSION_COLUMNS`]; tensions as positive `P_T*`, an empty cell where a
 //!    method was switched off or failed), per state `DIR/state-NNN-unloaded.json`,
 //!    `DIR/state-NNN-stepwise.csv` (every tension step of both equilibrators) and
@@ -18,16 +18,16 @@
 //! contacts over all disks, rattlers included, as the Rumpf estimate does.
 
 use crate::dynamics::DynamicEquilibrator;
+use crate::equilibrium::{Equilibrator, Silent};
 use crate::io::config::{Config, ConfigError, Solver};
+use crate::io::rundir::{load_state, RunError, RunRecord};
 use crate::io::snapshot;
 use crate::io::table::write_csv;
 use crate::model::Packing;
-use crate::protocol::tension::{
+use crate::protocol::tensile_test::{
     smooth_tension, stepwise_tension, unload, GuardedDynamic, SmoothParams, SmoothResult,
     StepwiseParams, StepwiseResult, TensionStep,
 };
-use crate::protocol::{Equilibrator, Silent};
-use crate::run::{load_state, RunError, RunRecord};
 use crate::statics::equilibrator::{summary, StabilityCheck, StaticEquilibrator};
 use crate::statics::limit::{limit_load, rumpf_estimate, LimitLoad};
 use std::path::{Path, PathBuf};
@@ -145,14 +145,14 @@ pub fn default_states(record: &RunRecord) -> Vec<usize> {
 fn static_equilibrator(config: &Config, max_time: f64) -> StaticEquilibrator {
     StaticEquilibrator {
         max_time,
-        ..StaticEquilibrator::from_config(config)
+        ..crate::commands::run::static_equilibrator(config)
     }
 }
 
 fn dynamic_equilibrator(config: &Config, max_time: f64) -> DynamicEquilibrator {
     DynamicEquilibrator {
         max_time,
-        ..DynamicEquilibrator::from_config(config)
+        ..crate::commands::run::dynamic_equilibrator(config)
     }
 }
 
@@ -306,7 +306,7 @@ pub fn tension_run(
                         ),
                         )
                     };
-                let check: Option<&crate::protocol::tension::StabilityCheckFn> =
+                let check: Option<&crate::protocol::tensile_test::StabilityCheckFn> =
                     if params.require_stable {
                         Some(&check)
                     } else {
