@@ -1,9 +1,9 @@
-//! Cost of the scattering intensity `I(k)` up to `k = 4 pi / a` (MODEL.md section 8), by the FFT route
+//! Cost of the scattering intensity `I(k)` up to `k = 4 pi / a` (docs/MODEL.md section 8), by the FFT route
 //! at the largest sample size of the paper (`N = 10976`) and by the exact direct sum at smaller `N`, in
 //! modes per second (criterion's "elements/s").
 //!
 //! Samples: random non-overlapping gases of disks with diameters uniform in `[a/2, a]` at solid fraction
-//! 0.36 (the gas of MODEL.md section 7.1: the loosest state, hence the largest cell and the most modes
+//! 0.36 (the gas of docs/MODEL.md section 7.1: the loosest state, hence the largest cell and the most modes
 //! for a given `N`). The cost of `I(k)` depends on `N`, the cell and `k_max`, not on the arrangement.
 //!
 //! Run: `cargo bench --bench scattering` (both routes use rayon; give it the cores you have).

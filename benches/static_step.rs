@@ -1,5 +1,5 @@
 //! Time to equilibrium for one pressure step, static solver against the dynamic ramp, from the same
-//! state at the same tolerance (MODEL.md criterion, residuals below 1e-4 F1).
+//! state at the same tolerance (docs/MODEL.md criterion, residuals below 1e-4 F1).
 //!
 //! The step is P* = 1 -> 1.3335 (one step of the paper's ramp) from the N = 1400 equilibrium state at
 //! P* = 1 of `configs/fig3-rr.toml` (`benches/data/rr-p1.json.gz`), and the same state tiled 2 x 2 for

@@ -1,7 +1,7 @@
 //! The equilibrium contract: what every solver that brings a packing to equilibrium under a load
 //! promises ([`Equilibrator`]), what it reports ([`EquilibriumReport`], with the stability summary and
 //! the cell's strain-rate record), how it fails ([`SolverError`]) and how it shows progress
-//! ([`Monitor`]). The equilibrium criterion itself is MODEL.md section 5 (`model::Residuals`).
+//! ([`Monitor`]). The equilibrium criterion itself is docs/MODEL.md section 5 (`model::Residuals`).
 //!
 //! The contract sits on `model` alone: the protocols (`protocol`) are written against it, and the
 //! dynamic ramp (`dynamics`) and the static solver (`statics`) implement it, so neither side depends on
@@ -9,6 +9,7 @@
 
 use crate::model::clusters::Clusters;
 use crate::model::neighbors::NeighborError;
+use crate::model::params::{at_least_one, check, positive, InvalidParameter};
 use crate::model::{Load, Packing, Residuals};
 use serde::{Deserialize, Serialize};
 
@@ -35,7 +36,7 @@ pub struct EquilibriumReport {
 }
 
 /// What a static solver did to reach a state.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SolverCounts {
     pub newton_iterations: u64,
     pub factorisations: u64,
@@ -50,7 +51,7 @@ fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> 
 }
 
 /// The stability of a state (see `statics::stability`, which computes it).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StabilitySummary {
     /// Lowest eigenvalue of the symmetric part of the tangent stiffness (units of `F0 / a`); NaN when
     /// it could not be computed (written `null` in JSON).
@@ -179,4 +180,70 @@ pub enum DynamicsError {
         dt: f64,
         reason: String,
     },
+}
+
+/// The equilibrium criterion and how long to look for it (docs/MODEL.md section 5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EquilibriumConfig {
+    /// Relative tolerance of the criterion (forces below `tol F1`, moments below `tol F1 a`, stress within
+    /// `tol F1 / a`).
+    pub tolerance: f64,
+    /// Time steps between two checks of the criterion.
+    pub check_interval: u64,
+    /// Longest simulated time spent on one state (T0); the state is recorded with `equilibrium = false`
+    /// if the criterion is not met by then (dynamic solver; FIRE stops at `fire.max_iterations`).
+    pub max_time: f64,
+    /// Which equilibrator brings each state to equilibrium.
+    pub solver: Solver,
+    /// Check the stability of every state (lowest eigenvalues of the symmetric tangent stiffness,
+    /// `statics::stability`); the static solver always does.
+    pub stability_check: bool,
+    /// Eigenvalues within `stability_tolerance lambda_max` of zero count as floppy modes.
+    pub stability_tolerance: f64,
+    /// How many of the lowest eigenvalues are computed.
+    pub stability_modes: usize,
+}
+
+/// The equilibrators a run can use.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// The dynamic ramp (DEM with the barostat and the drag).
+    #[default]
+    Dynamic,
+    /// FIRE 2.0 relaxation (statics).
+    Fire,
+    /// Damped Newton on the sparse stiffness, with a relaxation where Newton stalls (statics).
+    Static,
+}
+
+impl Default for EquilibriumConfig {
+    fn default() -> Self {
+        EquilibriumConfig {
+            tolerance: 1e-4,
+            check_interval: 200,
+            max_time: 5000.0,
+            solver: Solver::Dynamic,
+            stability_check: true,
+            stability_tolerance: 1e-9,
+            stability_modes: 6,
+        }
+    }
+}
+
+impl EquilibriumConfig {
+    /// Check every value (keys relative to `[equilibrium]`).
+    pub fn validate(&self) -> Result<(), InvalidParameter> {
+        positive("tolerance", self.tolerance)?;
+        at_least_one("check_interval", self.check_interval as f64)?;
+        positive("max_time", self.max_time)?;
+        check(
+            "stability_tolerance",
+            self.stability_tolerance,
+            "a finite number in (0, 1)",
+            |x| x > 0.0 && x < 1.0,
+        )?;
+        at_least_one("stability_modes", self.stability_modes as f64)
+    }
 }

@@ -1,4 +1,4 @@
-//! The analyses of MODEL.md section 8 on cases with known answers: the Bessel function, the scattering of
+//! The analyses of docs/MODEL.md section 8 on cases with known answers: the Bessel function, the scattering of
 //! one disk, a crystal, an ideal gas, a diffusion-limited aggregate and the Vicsek fractal, the FFT
 //! route against the direct sum, rattlers on small graphs, force statistics and the mean-normal-force
 //! identity on crystals and on equilibrated packings, and the consolidation fits on synthetic curves.
@@ -954,7 +954,7 @@ fn equilibrated_packings_obey_the_mean_force_identity() {
             id.mean_branch_length / id.twice_mean_radius,
             id.mean_normal_force / id.branch_length_prediction,
         );
-        // The pair forces rebuilt from the state carry the imposed pressure (MODEL.md section 5
+        // The pair forces rebuilt from the state carry the imposed pressure (docs/MODEL.md section 5
         // tolerance: 1e-4 F1 / a on each diagonal stress component).
         assert!((report.pressure - target).abs() < 2e-4 * target.max(1.0));
         assert_eq!(c.contacts, packing.contacts.len());

@@ -4,12 +4,12 @@
 
 use cohpack::analysis::ensemble::{average_at_equal_pressure, CurvePoint};
 use cohpack::commands::analyze::{
-    analyze, validation_report, AnalyzeOptions, CONSOLIDATION_COLUMNS, SCATTERING_COLUMNS,
-    STRUCTURE_COLUMNS,
+    analyze, AnalyzeOptions, CONSOLIDATION_COLUMNS, SCATTERING_COLUMNS, STRUCTURE_COLUMNS,
 };
 use cohpack::commands::merge::merge;
 use cohpack::commands::run::{run, run_one_sample};
 use cohpack::commands::summary::Reference;
+use cohpack::commands::table2::validation_report;
 use cohpack::io::config::Config;
 use cohpack::io::rundir::STATE_COLUMNS;
 use cohpack::io::table::read_csv;

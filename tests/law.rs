@@ -1,4 +1,4 @@
-//! The interaction law of MODEL.md section 4, pinned down: continuity, potential-force consistency,
+//! The interaction law of docs/MODEL.md section 4, pinned down: continuity, potential-force consistency,
 //! the rest gap, Coulomb and rolling caps, history created on contact and dropped on opening.
 
 use approx::assert_relative_eq;

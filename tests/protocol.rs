@@ -1,6 +1,8 @@
 //! Whole protocols on small N: the run driver end to end, determinism across thread counts, resume.
 
-use cohpack::commands::run::{refine_states, run, run_sample, run_unloading, RunOptions};
+use cohpack::commands::refine::refine_states;
+use cohpack::commands::run::{run, run_sample, RunOptions};
+use cohpack::commands::unload::run_unloading;
 use cohpack::io::config::Config;
 use cohpack::io::rundir::STATE_COLUMNS;
 use cohpack::io::table::read_csv;
@@ -239,7 +241,7 @@ fn tradeoff_compares_variants_with_a_tight_static_reference() {
         last[4].parse().unwrap()
     };
     // Within the budget: FIRE is traced wherever it ends (it stalls near 4e-4 F1 on this step), the
-    // dynamic ramp passes the MODEL.md criterion (its tail is slow: about 6e-7 F1 after 100 T0) and
+    // dynamic ramp passes the docs/MODEL.md criterion (its tail is slow: about 6e-7 F1 after 100 T0) and
     // Newton reaches the tight tolerance.
     assert!(last_residual("FIRE").is_finite());
     assert!(last_residual("dynamic ramp") < 1e-4);

@@ -271,7 +271,7 @@ mod newton {
     use approx::assert_relative_eq;
     use cohpack::model::{Cell, Grains, LawParams, Load, Packing};
     use cohpack::statics::assemble::StaticProblem;
-    use cohpack::statics::newton::{solve_increment, NewtonParams, Outcome};
+    use cohpack::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
 
     #[test]
     fn newton_compresses_a_crystal_to_the_analytic_spacing_in_a_few_iterations() {
@@ -281,7 +281,7 @@ mod newton {
         let pressure = 2.0;
         let problem = StaticProblem::new(law, Load::Isotropic { pressure }, &p, 0.05);
         let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
-        assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
+        assert_eq!(report.outcome, NewtonOutcome::Converged, "{report:?}");
         assert!(report.iterations <= 10, "{report:?}");
         let state = problem.packing_at(&q);
         let mut d = 1.0;
@@ -328,7 +328,7 @@ mod newton {
     fn newton_bonds_at_the_rest_gap(law: LawParams, p: &Packing, contact: f64) {
         let problem = StaticProblem::new(law, Load::FixedCell, p, 0.05);
         let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
-        assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
+        assert_eq!(report.outcome, NewtonOutcome::Converged, "{report:?}");
         let s = problem.packing_at(&q);
         let l = s.cell.branch(s.position[0], s.position[1]);
         assert_relative_eq!(
@@ -349,7 +349,7 @@ mod equilibrator {
     use cohpack::statics::equilibrator::{
         stable_cell_mass, RelaxationMasses, StabilityCheck, StaticEquilibrator, StaticParams,
     };
-    use cohpack::statics::newton::{solve_increment, NewtonParams, Outcome};
+    use cohpack::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
 
     fn equilibrator(law: LawParams, tolerance: f64) -> StaticEquilibrator {
         StaticEquilibrator {
@@ -592,7 +592,7 @@ mod equilibrator {
         let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
         let (_, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
         assert!(report.relative_residual.is_finite(), "{report:?}");
-        assert_eq!(report.outcome, Outcome::Converged, "{report:?}");
+        assert_eq!(report.outcome, NewtonOutcome::Converged, "{report:?}");
         // Two disks in the attractive range: the tangent is indefinite.
         let pair = Packing::at_rest(
             Cell::square(10.0),
@@ -604,7 +604,7 @@ mod equilibrator {
         assert!(report.relative_residual.is_finite(), "{report:?}");
         assert!(q.iter().all(|x| x.is_finite()));
         match report.outcome {
-            Outcome::Converged => {
+            NewtonOutcome::Converged => {
                 // Where it converges, it is at an equilibrium: the bonded rest gap, or apart, out of
                 // range (no force at all).
                 let s = problem.packing_at(&q);
@@ -613,7 +613,9 @@ mod equilibrator {
                 let bonded = (gap - law.rest_gap()).abs() < 1e-9;
                 assert!(bonded || gap >= law.adhesion_range - 1e-12, "{gap}");
             }
-            Outcome::Stalled { .. } | Outcome::Moved { .. } | Outcome::Diverged { .. } => {}
+            NewtonOutcome::Stalled { .. }
+            | NewtonOutcome::Moved { .. }
+            | NewtonOutcome::Diverged { .. } => {}
         }
         // The equilibrator brings it to an equilibrium that is not unstable.
         let mut pair = pair;

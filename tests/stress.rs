@@ -1,7 +1,7 @@
 //! The quick stress suite (`cohpack stress --quick`): every case ends in its expected named outcome,
 //! blown-up runs keep their last good state, and no file a case leaves holds a non-finite number.
 
-use cohpack::commands::stress_test::{run_suite, scan_for_non_finite, Outcome, STRESS_COLUMNS};
+use cohpack::commands::stress_test::{run_suite, scan_for_non_finite, CaseOutcome, STRESS_COLUMNS};
 use cohpack::io::rundir::RunRecord;
 use cohpack::io::table::read_csv;
 
@@ -40,7 +40,7 @@ fn every_quick_stress_case_ends_in_its_expected_outcome_and_writes_no_nan() {
     // in the directory is non-finite.
     for r in results
         .iter()
-        .filter(|r| r.outcome == Outcome::BlowUpDetected)
+        .filter(|r| r.outcome == CaseOutcome::BlowUpDetected)
     {
         assert!(
             r.detail.contains("blew up") && r.detail.contains("time_step_factor"),
@@ -64,7 +64,7 @@ fn every_quick_stress_case_ends_in_its_expected_outcome_and_writes_no_nan() {
     assert!(
         results
             .iter()
-            .any(|r| r.outcome == Outcome::BlowUpDetected && r.states > 0),
+            .any(|r| r.outcome == CaseOutcome::BlowUpDetected && r.states > 0),
         "one blow-up happens after some states are done"
     );
     // The smallest sample is refused with the key named.

@@ -1,4 +1,4 @@
-//! Isotropic tension tests (`protocol::tension`, the `tension` command): the analytic strength of a
+//! Isotropic tension tests (`protocol::tensile_test`, the `tension` command): the analytic strength of a
 //! bonded triangular crystal by the stepwise test with both equilibrators and by the smooth stretch, and
 //! the command on a tiny consolidation run (finite, positive strengths below Rumpf; the CSV columns).
 

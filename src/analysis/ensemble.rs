@@ -1,4 +1,4 @@
-//! Ensemble averages (MODEL.md section 8: the consolidation curve of the paper is an average over
+//! Ensemble averages (docs/MODEL.md section 8: the consolidation curve of the paper is an average over
 //! samples): the average of per-sample curves at equal `P*`, with their spread.
 //!
 //! The states of every sample follow the same plan, so the `k`-th loading state of every sample has the

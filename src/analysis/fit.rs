@@ -1,4 +1,4 @@
-//! Fits of the consolidation curve `1/Phi` versus `ln P*` (MODEL.md section 8, Eqs. 1-3), with
+//! Fits of the consolidation curve `1/Phi` versus `ln P*` (docs/MODEL.md section 8, Eqs. 1-3), with
 //! parameter uncertainties.
 //!
 //! - Eq. 1 (regime II): `1/Phi = 1/Phi_0 - lambda ln(P*/P0*)`, `lambda` the plasticity index;

@@ -1,6 +1,6 @@
-//! Analyses that read states (MODEL.md section 8): the structure and forces of a packing
+//! Analyses that read states (docs/MODEL.md section 8): the structure and forces of a packing
 //! ([`structure`]: solid fraction, coordination with and without rattlers, force statistics, the
-//! mean-normal-force identity of MODEL.md section 5), the scattering intensity with its fractal
+//! mean-normal-force identity of docs/MODEL.md section 5), the scattering intensity with its fractal
 //! dimension and blob size ([`scattering`]), the fits of the consolidation curve by Eqs. 1-3 ([`fit`])
 //! and the average of an ensemble's curves at equal pressure ([`ensemble`]). The `analyze` command
 //! (`crate::commands::analyze`) runs them over a run directory.

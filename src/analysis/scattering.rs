@@ -1,4 +1,4 @@
-//! The scattering intensity of a packing, its fractal dimension and its blob size (MODEL.md section 8).
+//! The scattering intensity of a packing, its fractal dimension and its blob size (docs/MODEL.md section 8).
 //!
 //! # What is computed
 //! The intensity per unit area on the reciprocal lattice of the periodic cell,

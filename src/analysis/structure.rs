@@ -1,9 +1,9 @@
-//! Structure and forces of a packing (MODEL.md sections 5 and 8): solid fraction, coordination number
+//! Structure and forces of a packing (docs/MODEL.md sections 5 and 8): solid fraction, coordination number
 //! with and without rattlers, statistics of the normal forces, and the mean-normal-force identity.
 //!
 //! # Pair forces
 //! [`interacting_pairs`] rebuilds the force of every interacting pair from the state alone, with the
-//! law of MODEL.md section 4 as the force loop applies it: a pair is a *contact* when its gap `h <= 0`
+//! law of docs/MODEL.md section 4 as the force loop applies it: a pair is a *contact* when its gap `h <= 0`
 //! (normal force `F_e + F_a + F_v`, tangential force and rolling moment from the contact history stored
 //! in the packing) and a *distant attractive pair* when `0 < h < D0` (adhesion only). Nothing is
 //! advanced: the history is read as stored.
@@ -25,7 +25,7 @@
 //!
 //! # Vanishing and tensile forces
 //! The threshold is `f_v = vanishing_force F1`, with `F1 = max(F0, a |P|)` the force scale of the
-//! equilibrium criterion of MODEL.md section 5 and `vanishing_force = 1e-3` by default: ten times the
+//! equilibrium criterion of docs/MODEL.md section 5 and `vanishing_force = 1e-3` by default: ten times the
 //! criterion's tolerance `1e-4 F1` on the net force of a disk, which bounds the force a contact can
 //! carry to no purpose (the force on a dangling disk is its residual). A contact is *tensile* when
 //! `F_N < -f_v`, *vanishing* when `|F_N| <= f_v`, *compressive* when `F_N > f_v`. The histogram is that
@@ -37,7 +37,7 @@
 //! leaves a sliding contact's spring exactly on its cap. A contact with `F_e = 0` (at or beyond
 //! `h = 0`) has a zero cap and counts as neither.
 //!
-//! # The mean-normal-force identity (MODEL.md section 5)
+//! # The mean-normal-force identity (docs/MODEL.md section 5)
 //! The trace of `sigma = (1/A) sum_c F (x) l` (the kinetic part vanishes at equilibrium) is
 //! `2 P = (1/A) sum_c F.l = (1/A) sum_c F_N |l|`, because `F_T t` is orthogonal to `l`. With
 //! `|l| = R_i + R_j + h ~ R_i + R_j` (`|h| ~ 1e-5 a`) and normal forces uncorrelated with the sizes of the
@@ -101,7 +101,7 @@ impl Default for StructureParams {
     }
 }
 
-/// One interacting pair `i < j` with its forces (those exerted by `i` on `j`, MODEL.md section 4).
+/// One interacting pair `i < j` with its forces (those exerted by `i` on `j`, docs/MODEL.md section 4).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct InteractingPair {
     pub i: u32,
@@ -207,9 +207,9 @@ pub fn interacting_pairs(law: &LawParams, packing: &Packing) -> Vec<InteractingP
     out
 }
 
-/// The pressure `P = (1/2A) [sum_pairs F_N |l| + sum_i m_i |v_i|^2]` (MODEL.md section 5), and the part
+/// The pressure `P = (1/2A) [sum_pairs F_N |l| + sum_i m_i |v_i|^2]` (docs/MODEL.md section 5), and the part
 /// of it carried by the closed contacts.
-pub fn pressure(packing: &Packing, pairs: &[InteractingPair]) -> (f64, f64) {
+pub fn pair_pressure(packing: &Packing, pairs: &[InteractingPair]) -> (f64, f64) {
     let inv = 0.5 / packing.cell.area();
     let contact: f64 = pairs
         .iter()
@@ -521,7 +521,7 @@ pub fn mean_force_identity(
         return Err(StructureError::NoContacts("the mean normal force"));
     }
     let mean = contacts.iter().map(|p| p.normal_force).sum::<f64>() / contacts.len() as f64;
-    let (p, p_contact) = pressure(packing, pairs);
+    let (p, p_contact) = pair_pressure(packing, pairs);
     let z = 2.0 * contacts.len() as f64 / n as f64;
     let phi = packing.solid_fraction();
     let r = &packing.grains.radius;

@@ -1,4 +1,4 @@
-//! The analysis of a finished run or ensemble (`cohpack analyze`, MODEL.md section 8): per state the
+//! The `analyze` command: the analysis of a finished run or ensemble (docs/MODEL.md section 8): per state the
 //! structure ([`crate::analysis::structure`]) and the scattering intensity with its fractal dimension and
 //! blob size ([`crate::analysis::scattering`]), the fits of the consolidation curve by Eqs. 1 and 3
 //! ([`crate::analysis::fit`]), and the figures ([`crate::io::figures`]). Everything is written into
@@ -54,16 +54,73 @@ use crate::analysis::scattering::{
 use crate::analysis::structure::{
     analyse_structure, interacting_pairs, vanishing_threshold, StructureError, StructureParams,
 };
+use crate::commands::{ArgHelp, Eq1Window, RunDir};
 use crate::io::figures::{Curve, ForceNetwork, Plot, Style};
 use crate::io::rundir::{is_ensemble, sample_dirs};
 use crate::io::rundir::{load_state, RunError, RunRecord, StateRow};
 use crate::io::snapshot::{write_atomic, SnapshotError};
 use crate::io::table::write_csv;
+use anyhow::Context;
 use rayon::prelude::*;
 use serde::Serialize;
 use serde_json::{json, Value};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
+
+/// Analyse a finished run or ensemble: structure, scattering, fits and figures into RUN_DIR/analysis/.
+#[derive(clap::Args)]
+#[command(
+    arg_help(
+        "run",
+        "A run directory, or an ensemble directory (sample-K/ subdirectories)"
+    ),
+    arg_help("eq1_window", "Pressure window of the regime-II fit (Eq. 1): MIN,MAX")
+)]
+pub struct AnalyzeArgs {
+    #[command(flatten)]
+    pub run: RunDir,
+    #[command(flatten)]
+    pub eq1_window: Eq1Window,
+    /// Tables only, no figures.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// `cohpack analyze`: analyse the directory and print its summary line.
+pub fn execute(args: AnalyzeArgs) -> anyhow::Result<()> {
+    let options = args.eq1_window.analyze_options(!args.no_figures)?;
+    let run = &args.run.run;
+    let a = analyze(run, &options).with_context(|| format!("analyze {}", run.display()))?;
+    print_analysis(&a);
+    Ok(())
+}
+
+/// The line `cohpack analyze` prints for an analysis: samples, states, `Phi` after the first, the
+/// Eq. 3 fit, where the tables are.
+pub fn print_analysis(a: &Analysis) {
+    // The same fits, with the same names, as the consolidation figure's legend.
+    let eq1 = match &a.fits.eq1 {
+        Ok(f) => format!("Eq. 1: lambda = {:.3} ± {:.3}", f.lambda, f.lambda_err),
+        Err(e) => format!("Eq. 1 not fitted: {e}"),
+    };
+    let eq3 = match &a.fits.eq3 {
+        Ok(f) => format!(
+            "Eq. 3: lambda = {:.3} ± {:.3}, Phi_max = {:.4} ± {:.4}, alpha = {:.2} ± {:.2}, P1* = {:.3} ± {:.3}",
+            f.lambda, f.lambda_err, f.phi_max, f.phi_max_err, f.alpha, f.alpha_err, f.p1, f.p1_err
+        ),
+        Err(e) => format!("Eq. 3 not fitted: {e}"),
+    };
+    let fit = format!("{eq1}; {eq3}");
+    println!(
+        "{}: {} sample(s), {} loading states, Phi after P* = {:.4}: {:.4}; {fit}; tables and figures in {}",
+        a.dir.display(),
+        a.samples,
+        a.curve.p_star.len(),
+        a.curve.p_star.first().copied().unwrap_or(f64::NAN),
+        a.curve.solid_fraction.first().copied().unwrap_or(f64::NAN),
+        a.dir.join("analysis").display()
+    );
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum AnalyzeError {
@@ -789,8 +846,8 @@ fn consolidation_figure(
     if let Ok(f) = &fits.eq3 {
         curves.push(Curve {
             label: format!(
-                "Eq. 3: Phi_max = {:.4}, alpha = {:.2} ± {:.2}, P1* = {:.3} ± {:.3}",
-                f.phi_max, f.alpha, f.alpha_err, f.p1, f.p1_err
+                "Eq. 3: lambda = {:.3}, Phi_max = {:.4}, alpha = {:.2} ± {:.2}, P1* = {:.3} ± {:.3}",
+                f.lambda, f.phi_max, f.alpha, f.alpha_err, f.p1, f.p1_err
             ),
             points: log_range(f.pressure_range[0].max(lo), hi, 80)
                 .into_iter()
@@ -804,7 +861,7 @@ fn consolidation_figure(
     let title = format!("Consolidation: {label}");
     Plot {
         title: &title,
-        x_label: "P* = a P / F0 (log scale: ln P*)",
+        x_label: "P* = a P / F0 (log scale)",
         y_label: "1 / Phi",
         log_x: true,
         log_y: false,
@@ -904,7 +961,7 @@ fn force_figures(
         let row = loading[i];
         let packing = load_state(dir, row.index)?;
         let pairs = interacting_pairs(&law, &packing);
-        let (pressure, _) = crate::analysis::structure::pressure(&packing, &pairs);
+        let (pressure, _) = crate::analysis::structure::pair_pressure(&packing, &pairs);
         let title = format!(
             "Contact forces at P* = {:.4}, Phi = {:.3} ({label})",
             row.p_star,
@@ -919,145 +976,4 @@ fn force_figures(
         .save(&out.join(format!("forces-{:.4}", row.p_star)))?;
     }
     Ok(())
-}
-
-fn with_err(v: f64, e: f64, digits: usize) -> String {
-    if !v.is_finite() {
-        return "—".into();
-    }
-    if e.is_finite() {
-        format!("{v:.digits$} ± {e:.digits$}")
-    } else {
-        format!("{v:.digits$}")
-    }
-}
-
-fn reference_cell(v: f64, e: Option<f64>, digits: usize) -> String {
-    with_err(v, e.unwrap_or(f64::NAN), digits)
-}
-
-/// The validation report (`cohpack table2`): for each analysed run or ensemble, `Phi` after the first
-/// state (`P* = 0.01` in the paper's protocol) and the Eq. 3 parameters with their uncertainties, beside
-/// the reference values for the same `mu_R/a` (from the reference file, never from the code).
-pub fn validation_report(
-    analyses: &[(String, Analysis)],
-    reference: &crate::commands::summary::Reference,
-) -> String {
-    use std::fmt::Write;
-    let mut md = String::new();
-    let _ = writeln!(md, "# Table 2: consolidation fits beside the paper\n");
-    let _ = writeln!(
-        md,
-        "Made by `cohpack table2` from the runs below (each analysed by `cohpack analyze`). Reference: {}.\n",
-        reference.source
-    );
-    let _ = writeln!(
-        md,
-        "Program: Phi after the first state is the mean over the samples ± its standard error (no error for \
-         one sample); the fit parameters are Eq. 3 fitted to the mean curve, ± the standard errors of the \
-         least-squares fit (`analysis/fits.json`). `P0*` and `Phi_0` follow the definitions of \
-         `src/analysis/fit.rs` (the end of the assembled plateau).\n"
-    );
-    let _ = writeln!(
-        md,
-        "| run | samples | N | mu_R/a | source | Phi after P* | P0* | Phi_0 | lambda | Phi_max | alpha | P1* | points |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for (label, a) in analyses {
-        let mu_r = a.config.law.mu_r;
-        let p_first = a.curve.p_star.first().copied().unwrap_or(f64::NAN);
-        let phi = with_err(
-            a.curve.solid_fraction.first().copied().unwrap_or(f64::NAN),
-            a.curve
-                .solid_fraction_err
-                .first()
-                .copied()
-                .unwrap_or(f64::NAN),
-            4,
-        );
-        let fit = match &a.fits.eq3 {
-            Ok(f) => format!(
-                "{} | {} | {} | {} | {} | {} | {}",
-                with_err(f.p0, f.p0_err, 4),
-                // Phi_0 is the assembled state: no error from one sample.
-                with_err(
-                    f.phi_0,
-                    if a.samples > 1 { f.phi_0_err } else { f64::NAN },
-                    4
-                ),
-                with_err(f.lambda, f.lambda_err, 3),
-                with_err(f.phi_max, f.phi_max_err, 4),
-                with_err(f.alpha, f.alpha_err, 2),
-                with_err(f.p1, f.p1_err, 3),
-                f.points
-            ),
-            Err(e) => format!("Eq. 3 not fitted: {} | | | | | | ", e.replace('|', "/")),
-        };
-        let _ = writeln!(
-            md,
-            "| {label} | {} | {} | {mu_r} | program | {phi} (P* = {p_first:.4}) | {fit} |",
-            a.samples,
-            sizes_text(&a.sizes)
-        );
-        let phi_ref = reference
-            .phi_for(mu_r)
-            .map_or("—".into(), |r| with_err(r.phi, r.error, 3));
-        match reference.fit_for(mu_r) {
-            Some(r) => {
-                let _ = writeln!(
-                    md,
-                    "| | | | {mu_r} | paper | {phi_ref} | {} | {} | {} | {} | {} | {} | |",
-                    reference_cell(r.p0, r.p0_err, 4),
-                    reference_cell(r.phi_0, r.phi_0_err, 3),
-                    reference_cell(r.lambda, r.lambda_err, 3),
-                    reference_cell(r.phi_max, r.phi_max_err, 4),
-                    reference_cell(r.alpha, r.alpha_err, 2),
-                    reference_cell(r.p1, r.p1_err, 3),
-                );
-            }
-            None => {
-                let _ = writeln!(
-                    md,
-                    "| | | | {mu_r} | paper | {phi_ref} | no reference fit for this mu_R/a | | | | | | |"
-                );
-            }
-        }
-    }
-    let _ = writeln!(md, "\nRuns:\n");
-    for (label, a) in analyses {
-        let _ = writeln!(
-            md,
-            "- {label}: `{}` ({} sample(s), N = {}, seed {})",
-            a.dir.display(),
-            a.samples,
-            sizes_text(&a.sizes),
-            a.config.sample.seed
-        );
-    }
-    let _ = writeln!(md, "\nEq. 1 (regime II) on the same curves:\n");
-    let _ = writeln!(md, "| run | window | P0* | lambda | points |");
-    let _ = writeln!(md, "|---|---|---|---|---|");
-    for (label, a) in analyses {
-        match &a.fits.eq1 {
-            Ok(f) => {
-                let _ = writeln!(
-                    md,
-                    "| {label} | {:.4} - {:.4} | {} | {} | {} |",
-                    f.pressure_range[0],
-                    f.pressure_range[1],
-                    with_err(f.p0, f.p0_err, 4),
-                    with_err(f.lambda, f.lambda_err, 3),
-                    f.points
-                );
-            }
-            Err(e) => {
-                let _ = writeln!(
-                    md,
-                    "| {label} | not fitted: {} | | | |",
-                    e.replace('|', "/")
-                );
-            }
-        }
-    }
-    md
 }

@@ -1,4 +1,5 @@
-//! The scaling report of the criterion benchmarks (`benches/scaling.rs`): how each cost grows with `N`.
+//! The `bench-scaling` command, the scaling report of the criterion benchmarks (`benches/scaling.rs`):
+//! how each cost grows with `N`.
 //!
 //! The bench measures every cost of [`COSTS`] at the sizes of [`SIZES`] (the N = 1400 equilibrium state
 //! tiled 1x1, 2x2, 4x4 and 8x8), or at the smaller sizes a cost lists where the largest are prohibitive
@@ -19,6 +20,59 @@ use crate::io::snapshot::write_atomic;
 use serde_json::Value;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// Scaling report of the criterion bench `cargo bench --bench scaling`: reads
+/// CRITERION/scaling/<cost>/<N>/new/estimates.json, fits cost = c N^p, writes OUT.md, OUT.csv,
+/// OUT.svg and OUT.png.
+#[derive(clap::Args)]
+pub struct BenchScalingArgs {
+    /// Criterion's output directory.
+    #[arg(long, default_value = "target/criterion")]
+    pub criterion: PathBuf,
+    /// Stem of the report files.
+    #[arg(long, short, default_value = "validation/scaling")]
+    pub out: PathBuf,
+    /// How loaded the machine was while the bench ran, written into the report's header.
+    #[arg(
+        long,
+        default_value = "shared with other jobs (other builds and runs were going on)"
+    )]
+    pub conditions: String,
+}
+
+/// `cohpack bench-scaling`: read the estimates, write the report and print its tables.
+pub fn execute(args: BenchScalingArgs) -> anyhow::Result<()> {
+    let scalings = collect(&args.criterion)?;
+    let header = scaling_header(&args.conditions);
+    write_report(&scalings, &args.out, &header)?;
+    print!("{}", markdown(&scalings, ""));
+    println!("wrote {}.{{md,csv,svg,png}}", args.out.display());
+    Ok(())
+}
+
+/// The header of `validation/scaling.md`: what measured it, on what.
+fn scaling_header(conditions: &str) -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!(
+        "# Cost against N (scaling bench)\n\n\
+         Measured by `RAYON_NUM_THREADS=1 cargo bench --bench scaling`, report by \
+         `cohpack bench-scaling` (this file, scaling.csv, scaling.svg/.png).\n\n\
+         Machine: {cpu}, {cores} cores, {conditions}. Virtual machines' times are noisy, by \
+         up to tens of per cent, and the exponents' errors combine the scatter about \
+         the fit with criterion's 95 % intervals (src/commands/bench_scaling.rs). Criterion settings are short \
+         (10 samples, 3 s of measurement). States: benches/data/rr-p1.json.gz (N = 1400, P* = 1, \
+         mu_R = 0.005 a) tiled 1x1, 2x2, 4x4, 8x8.\n"
+    )
+}
 
 /// The criterion group of the scaling bench.
 pub const GROUP: &str = "scaling";

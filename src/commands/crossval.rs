@@ -1,6 +1,6 @@
-//! Cross-validation of the two equilibrators: the same consolidation ramp (MODEL.md section 7.4) from
-//! the same assembled state, once with the dynamic ramp and once with the static solver, each dynamic
-//! state re-checked with the static residual and the stability test.
+//! The `crossval` command: cross-validation of the two equilibrators. The same consolidation ramp
+//! (docs/MODEL.md section 7.4) from the same assembled state, once with the dynamic ramp and once with the
+//! static solver, each dynamic state re-checked with the static residual and the stability test.
 //!
 //! Layout of `DIR` (each a run directory of its own, resumable):
 //! - `assembly/`: gas, aggregation and assembly at `protocol.assembly_pressure` (dynamics);
@@ -8,6 +8,7 @@
 //! - `crossval.csv` (columns [`CROSSVAL_COLUMNS`]) and `crossval.svg` / `crossval.png`, Phi(P*) from both.
 
 use crate::commands::run::{run_plan, run_sample, RunOptions, SampleSummary};
+use crate::commands::{run_options, ArgHelp, ConfigSource, Output, Quiet, Resume};
 use crate::io::config::{Config, Solver};
 use crate::io::plot::{Chart, Series};
 use crate::io::rundir::{load_state, RunError, StateRow};
@@ -16,7 +17,45 @@ use crate::model::{Load, Packing};
 use crate::protocol::{ramp, PlannedState, Stage};
 use crate::statics::assemble::StaticProblem;
 use crate::statics::newton::relative_residual;
+use anyhow::Context;
 use std::path::Path;
+
+/// Cross-validate the equilibrators: assemble one sample (dynamics), run the consolidation ramp from
+/// it with the dynamic and the static solver, re-check every dynamic state statically; writes
+/// DIR/crossval.csv and DIR/crossval.svg/.png (and the three runs under DIR).
+#[derive(clap::Args)]
+#[command(
+    arg_help("config", "A TOML config (none: the built-in quick scenario)"),
+    arg_help("resume", "Continue an interrupted cross-validation in --out")
+)]
+pub struct CrossvalArgs {
+    #[command(flatten)]
+    pub output: Output,
+    #[command(flatten)]
+    pub config: ConfigSource,
+    #[command(flatten)]
+    pub resume: Resume,
+    #[command(flatten)]
+    pub quiet: Quiet,
+}
+
+/// `cohpack crossval`: run the comparison and print its largest difference and the wall times.
+pub fn execute(args: CrossvalArgs) -> anyhow::Result<()> {
+    let config = args.config.load()?;
+    let out = &args.output.out;
+    let rows = crossval(&config, out, &run_options(&args.resume, &args.quiet))
+        .with_context(|| format!("cross-validation into {}", out.display()))?;
+    let worst = rows.iter().map(|r| r.delta_phi().abs()).fold(0.0, f64::max);
+    let wall = |f: fn(&CrossRow) -> f64| rows.iter().skip(1).map(f).sum::<f64>();
+    let (wd, ws) = (wall(|r| r.dynamic.wall_s), wall(|r| r.stat.wall_s));
+    println!(
+        "{}: {} states, largest |Phi_static - Phi_dynamic| = {worst:.4}; consolidation wall time dynamic {wd:.1} s, static {ws:.1} s (x{:.2})",
+        out.join("crossval.csv").display(),
+        rows.len(),
+        wd / ws
+    );
+    Ok(())
+}
 
 /// Columns of `crossval.csv`.
 pub const CROSSVAL_COLUMNS: [&str; 13] = [

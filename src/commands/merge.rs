@@ -2,11 +2,52 @@
 //! `cohpack run --sample K`) into one ensemble directory of `sample-K/` run directories
 //! ([`crate::io::rundir`]), with `merge.json` saying where each sample came from.
 
+use crate::commands::{ArgHelp, Output};
 use crate::io::config::Config;
 use crate::io::rundir::{sample_dir, sample_dirs, RunError, RunRecord};
 use crate::io::snapshot;
+use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+/// Join sample directories (ensembles run apart, e.g. with --sample K) into one ensemble directory.
+#[derive(clap::Args)]
+#[command(arg_help("out", "The ensemble directory to write"))]
+pub struct MergeArgs {
+    /// Ensemble or run directories to join.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    #[command(flatten)]
+    pub output: Output,
+    /// A config key (`section.key`) that may differ between the samples besides sample.n, samples and
+    /// seed (repeatable); each sample's value is printed and kept in merge.json.
+    #[arg(long, value_name = "KEY")]
+    pub allow: Vec<String>,
+}
+
+/// `cohpack merge`: join the samples and print where each came from.
+pub fn execute(args: MergeArgs) -> anyhow::Result<()> {
+    let out = &args.output.out;
+    let merged = merge(&args.dirs, out, &args.allow)
+        .with_context(|| format!("merge into {}", out.display()))?;
+    for m in &merged {
+        let differs = if m.differs.is_empty() {
+            String::new()
+        } else {
+            format!(", with {}", m.differs.join(", "))
+        };
+        println!(
+            "{}: sample-{} (N = {}, seed {}, stream {}{differs}) from {}",
+            out.display(),
+            m.sample,
+            m.n,
+            m.seed,
+            m.index,
+            m.source
+        );
+    }
+    Ok(())
+}
 
 /// Where a merged sample came from (`merge.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -1,7 +1,7 @@
-//! The peer comparison: one 2D scene run by LAMMPS and by cohpack on the same machine
-//! (`validation/peers/run.sh`).
+//! The `peers` command, the peer comparison: one 2D scene run by LAMMPS and by cohpack on the same
+//! machine (`validation/peers/run.sh`).
 //!
-//! The scene. LAMMPS' granular styles have no linear adhesion (MODEL.md section 4), so the shared scene is
+//! The scene. LAMMPS' granular styles have no linear adhesion (docs/MODEL.md section 4), so the shared scene is
 //! cohesionless, and a cohesionless copy of a loose adhesive equilibrium is no scene at all: without its
 //! bonds it flies apart, and both codes measured a near gas (8800 contacts at step 0, fewer than 100
 //! after 500 steps). So [`jammed_scene`] first makes a dense cohesionless packing with cohpack itself:
@@ -38,12 +38,132 @@
 //! before the clock starts, as LAMMPS' "Loop time" leaves out its set-up), for this scene and for the full
 //! model (adhesion, rolling resistance, the state's own contact history).
 
+use crate::commands::Output;
 use crate::dynamics::{DynamicsParams, Integrator};
 use crate::equilibrium::DynamicsError;
+use crate::io::snapshot;
 use crate::model::stress::pressure;
 use crate::model::{LawParams, Load, Packing};
+use anyhow::Context;
 use std::fmt::Write as _;
+use std::path::PathBuf;
 use std::time::Instant;
+
+/// The peer comparison's cohpack side (validation/peers/run.sh): write the scene (STATE tiled
+/// TILES x TILES, no adhesion, at rest, no history) as a LAMMPS data file and input into OUT, then
+/// time cohpack's dynamics on it and on the full model for STEPS steps (one `cohpack ...` line each).
+#[derive(clap::Args)]
+pub struct PeersArgs {
+    /// A JSON snapshot (e.g. benches/data/rr-p1.json.gz, decompressed).
+    #[arg(long)]
+    pub state: PathBuf,
+    #[arg(long, default_value_t = 2)]
+    pub tiles: usize,
+    #[arg(long, default_value_t = 5000)]
+    pub steps: u64,
+    #[command(flatten)]
+    pub output: Output,
+    /// Pressure P* of the cohesionless compression that makes the scene dense (src/commands/peers.rs).
+    #[arg(long, default_value_t = 10.0)]
+    pub pressure: f64,
+    /// Largest number of steps of that compression.
+    #[arg(long, default_value_t = 400_000)]
+    pub prepare_steps: u64,
+    /// Rolling-resistance length mu_R of the scene (0: no rolling spring in either code).
+    #[arg(long, default_value_t = 0.005)]
+    pub rolling_friction: f64,
+    /// Damping ratio zeta of the scene's normal dashpot (0: none in either code).
+    #[arg(long, default_value_t = 0.5)]
+    pub damping_ratio: f64,
+    /// Take the scene from this snapshot (OUT/scene.json of an earlier call) instead of making it.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Write the LAMMPS files (and OUT/scene.json) only.
+    #[arg(long)]
+    pub export_only: bool,
+}
+
+/// `cohpack peers`: make (or read) the scene, write it for LAMMPS with its input file, then time
+/// cohpack on the scene and on the full model (module docs).
+pub fn execute(args: PeersArgs) -> anyhow::Result<()> {
+    let (tiles, steps, out) = (args.tiles, args.steps, &args.output.out);
+    let base = snapshot::load(&args.state)?;
+    let mut law = scene_law();
+    law.rolling_friction = args.rolling_friction;
+    law.damping_ratio = args.damping_ratio;
+    let params = DynamicsParams::default();
+    let (scene, prep) = match &args.scene {
+        Some(path) => {
+            let scene = snapshot::load(path)?;
+            let prep = Preparation {
+                steps: 0,
+                relative_residual: f64::NAN,
+                solid_fraction: scene.solid_fraction(),
+                contacts: 0,
+            };
+            (scene, prep)
+        }
+        None => {
+            let made = jammed_scene(
+                &base,
+                tiles,
+                law,
+                params,
+                args.pressure,
+                1e-2,
+                args.prepare_steps,
+            )?;
+            eprintln!(
+                "scene: compressed at P* = {} without adhesion for {} steps: residual {:.2e} F1, \
+                 Phi = {:.5}, {} contacts",
+                args.pressure,
+                made.1.steps,
+                made.1.relative_residual,
+                made.1.solid_fraction,
+                made.1.contacts
+            );
+            made
+        }
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    snapshot::save(&out.join("scene.json"), &scene)?;
+    let dt = {
+        let mut p = scene.clone();
+        Integrator::new(law, params, &mut p)?.dt
+    };
+    let data = out.join("scene.data");
+    std::fs::write(&data, lammps_data(&scene, RADIUS_TYPES))
+        .with_context(|| format!("cannot write {}", data.display()))?;
+    let input = lammps_input(&scene, &law, &params, dt, steps, "scene.data", RADIUS_TYPES)
+        .map_err(anyhow::Error::msg)?;
+    let input_path = out.join("in.scene");
+    std::fs::write(&input_path, input)
+        .with_context(|| format!("cannot write {}", input_path.display()))?;
+    println!(
+        "scene n={} dt={dt:.10e} steps={steps} total_mass={:.10} phi={:.6} prepare_steps={} \
+         prepare_residual={:.3e} files={},{}",
+        scene.len(),
+        scene.grains.total_mass(),
+        prep.solid_fraction,
+        prep.steps,
+        prep.relative_residual,
+        data.display(),
+        input_path.display()
+    );
+    if args.export_only {
+        return Ok(());
+    }
+    let run = time_cohpack("no-adhesion", &scene, law, params, steps)?;
+    println!("{}", run.line());
+    // The full model on the state itself: adhesion, rolling resistance, the stored contact history.
+    let mut full = base.tiled(tiles, tiles);
+    full.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
+    full.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
+    full.strain_rate = [0.0; 2];
+    let run = time_cohpack("full-model", &full, LawParams::paper(0.005), params, steps)?;
+    println!("{}", run.line());
+    Ok(())
+}
 
 /// Number of LAMMPS atom types (radius bins) that carry the pair-dependent rolling coefficients.
 pub const RADIUS_TYPES: usize = 20;
@@ -224,9 +344,9 @@ pub fn lammps_input(
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "# cohpack scene for LAMMPS (written by `cohpack peers`; see src/peers.rs for the mapping)\n\
+        "# cohpack scene for LAMMPS (written by `cohpack peers`; see src/commands/peers.rs for the mapping)\n\
          # N = {n}, fixed periodic cell, no adhesion, zero initial contact history, no drag.\n\
-         # Solid fraction {phi:.5} (a cohesionless packing compressed by cohpack, see src/peers.rs).\n\
+         # Solid fraction {phi:.5} (a cohesionless packing compressed by cohpack, see src/commands/peers.rs).\n\
          # damping {damping}: e = {e:.12} (tsuji: alpha(e) = 2 zeta = {alpha}).\n\
          units lj\n\
          dimension 2\n\

@@ -1,27 +1,129 @@
-//! The `run` command's driver: gas, aggregation, assembly, consolidation and unloading for one sample,
-//! with its files ([`crate::io::rundir`]), checkpoints and progress (the protocols themselves live in
-//! [`crate::protocol`]); and the equilibrators a config names.
+//! The `run` command: gas, aggregation, assembly, consolidation and unloading for one sample or an
+//! ensemble, with its files ([`crate::io::rundir`]), checkpoints and progress (the protocols themselves
+//! live in [`crate::protocol`]); and the equilibrators a config names.
 //!
 //! A resumed run gives the same bits as an uninterrupted one: each stage and each aggregation chunk starts
 //! from the saved state alone.
 
+use crate::commands::{run_options, ArgHelp, ConfigSource, Output, Quiet, Resume};
 use crate::dynamics::DynamicEquilibrator;
-use crate::equilibrium::{Equilibrator, Monitor, Progress, SolverError};
+use crate::equilibrium::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
 use crate::io::config::{Config, ConfigError, Solver};
 use crate::io::rundir::{
-    create_dir, load_state, read_checkpoint, sample_dir, write_checkpoint, write_states,
-    Checkpoint, Phase, RunError, RunRecord, StateRow,
+    create_dir, read_checkpoint, sample_dir, write_checkpoint, write_states, Checkpoint, Phase,
+    RunError, StateRow,
 };
 use crate::io::snapshot::{self, SnapshotData};
-use crate::io::table::write_csv;
-use crate::model::{Load, Packing};
-use crate::protocol::aggregation::aggregate_chunk;
+use crate::model::{LawParams, Load, Packing};
+use crate::protocol::aggregation::{aggregate_chunk, ChunkOutcome};
 use crate::protocol::{gas, plan, PlannedState};
 use crate::statics::equilibrator::{StabilityCheck, StaticEquilibrator};
 use crate::statics::fire::FireEquilibrator;
-use serde::Serialize;
+use anyhow::Context;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Run the protocol of a config: gas, aggregation, assembly, consolidation (and unloading).
+/// Without CONFIG it runs the built-in quick scenario.
+#[derive(clap::Args)]
+#[command(
+    arg_help("config", "A TOML config (see configs/ and README.md for the keys)"),
+    arg_help("out", "Output directory"),
+    arg_help("set", "Override a config key: --set section.key=value (repeatable)"),
+    arg_help("resume", "Continue the run in --out from its last checkpoint"),
+    arg_help("quiet", "No progress lines")
+)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub output: Output,
+    #[command(flatten)]
+    pub config: ConfigSource,
+    #[command(flatten)]
+    pub resume: Resume,
+    /// The equilibrator: dynamic (the DEM ramp), static (Newton with relaxation fallback) or fire
+    /// (FIRE 2.0); same as --set equilibrium.solver=...
+    #[arg(long)]
+    pub solver: Option<String>,
+    #[command(flatten)]
+    pub quiet: Quiet,
+    /// Run sample K of the ensemble alone, into OUT/sample-K (the same bits as in the whole
+    /// ensemble run; join the jobs with `cohpack merge`).
+    #[arg(long, value_name = "K")]
+    pub sample: Option<usize>,
+    /// Start after the aggregation, from the aggregate of another run (its `aggregated.json`, or
+    /// the sample directory holding it) instead of drawing and aggregating the gas: variants of
+    /// the assembly and consolidation then start from the same aggregate. Only with one sample
+    /// (`sample.samples = 1` or `--sample K`).
+    #[arg(long, value_name = "PATH", conflicts_with = "resume")]
+    pub from_aggregate: Option<PathBuf>,
+}
+
+/// `cohpack run`: the whole ensemble, or one sample of it (`--sample K`), optionally from the
+/// aggregate of another run (`--from-aggregate`); prints a line per sample.
+pub fn execute(args: RunArgs) -> anyhow::Result<()> {
+    let RunArgs {
+        output: Output { out },
+        config: mut config_source,
+        resume,
+        solver,
+        quiet,
+        sample,
+        from_aggregate,
+    } = args;
+    if let Some(solver) = solver {
+        config_source
+            .set
+            .push(format!("equilibrium.solver=\"{solver}\""));
+    }
+    let config = config_source.load()?;
+    let mut options = run_options(&resume, &quiet);
+    if let Some(source) = &from_aggregate {
+        if sample.is_none() && config.sample.samples > 1 {
+            anyhow::bail!(
+                "--from-aggregate starts one sample: pass --sample K (the config has \
+                 sample.samples = {})",
+                config.sample.samples
+            );
+        }
+        let k = sample.unwrap_or(0);
+        let dir = if config.sample.samples > 1 {
+            sample_dir(&out, k)
+        } else {
+            out.clone()
+        };
+        start_from_aggregate(&config, &dir, source)
+            .with_context(|| format!("start {} from {}", dir.display(), source.display()))?;
+        options.resume = true;
+    }
+    if let Some(k) = sample {
+        let s = run_one_sample(&config, k, &out, &options)
+            .with_context(|| format!("run sample {k} into {}", out.display()))?;
+        print_summary(&[s]);
+        return Ok(());
+    }
+    let summaries =
+        run(&config, &out, &options).with_context(|| format!("run into {}", out.display()))?;
+    print_summary(&summaries);
+    Ok(())
+}
+
+/// One line per finished sample: its states, `Phi` after the first, its wall times.
+pub fn print_summary(summaries: &[SampleSummary]) {
+    for s in summaries {
+        let failed = s.rows.iter().filter(|r| !r.equilibrium).count();
+        let first = s.rows.first();
+        println!(
+            "{}: {} states ({} not in equilibrium), Phi after P* = {:.4}: {:.4}, aggregation {:.1} s, total {:.1} s",
+            s.dir.display(),
+            s.rows.len(),
+            failed,
+            first.map_or(f64::NAN, |r| r.p_star),
+            first.map_or(f64::NAN, |r| r.solid_fraction),
+            s.aggregation_wall_s,
+            s.wall_s
+        );
+    }
+}
 
 /// What a finished sample reports.
 #[derive(Clone, Debug)]
@@ -190,44 +292,90 @@ fn run_sample_prefixed(
         Some(initial_gas(config, k)?)
     };
     create_dir(&dir.join("states"))?;
-    let config_path = dir.join("config.toml");
-    let law = config.law.params();
     let mut log = ConsoleMonitor::new(options.progress, config.sample.n);
     log.prefix = prefix;
-
-    let mut checkpoint = if checkpoint_path.exists() {
-        if !options.resume {
-            return Err(RunError::Exists {
-                dir: dir.display().to_string(),
-            });
-        }
-        let stored = Config::from_file(&config_path, &[])?;
-        let cp = read_checkpoint(&checkpoint_path)?;
-        // A run killed in the middle of an atomic write leaves its temporary file behind.
-        snapshot::remove_stale_temporaries(dir)?;
-        snapshot::remove_stale_temporaries(&dir.join("states"))?;
-        check_resumable(&stored, config, &cp, dir)?;
-        if stored != *config {
-            snapshot::write_atomic(&config_path, config.to_toml().as_bytes())?;
-        }
-        log.line(&format!("resuming {} from {:?}", dir.display(), cp.phase));
-        cp
-    } else {
-        let packing = fresh_gas.expect("drawn above for a fresh run");
-        snapshot::write_atomic(&config_path, config.to_toml().as_bytes())?;
-        snapshot::save_xyz(&dir.join("gas.xyz"), &packing, &[])?;
-        Checkpoint {
-            format: "cohpack-checkpoint".into(),
-            phase: Phase::Aggregation,
-            aggregation_steps: 0,
-            aggregation_wall_s: 0.0,
-            rows: Vec::new(),
-            packing: SnapshotData::from_packing(&packing),
-            plan: None,
-        }
+    let checkpoint = match fresh_gas {
+        Some(gas) => fresh_checkpoint(config, dir, &gas)?,
+        None => resumed_checkpoint(config, dir, options, &log)?,
     };
+    let mut packing = checkpoint_packing(config, &checkpoint, &checkpoint_path)?;
+    let mut sample = SampleRun {
+        config,
+        law: config.law.params(),
+        dir,
+        checkpoint_path,
+        checkpoint,
+        log,
+    };
+    if sample.checkpoint.phase == Phase::Aggregation {
+        sample.aggregate(&mut packing)?;
+    }
+    sample.equilibrate_states(&mut packing)?;
+    write_states(dir, &sample.checkpoint.rows)?;
+    Ok(SampleSummary {
+        dir: dir.to_path_buf(),
+        rows: sample.checkpoint.rows,
+        aggregation_wall_s: sample.checkpoint.aggregation_wall_s,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The checkpoint of a fresh run from the gas `packing`, with the config and `gas.xyz` written into
+/// `dir`.
+fn fresh_checkpoint(
+    config: &Config,
+    dir: &Path,
+    packing: &Packing,
+) -> Result<Checkpoint, RunError> {
+    snapshot::write_atomic(&dir.join("config.toml"), config.to_toml().as_bytes())?;
+    snapshot::save_xyz(&dir.join("gas.xyz"), packing, &[])?;
+    Ok(Checkpoint {
+        format: "cohpack-checkpoint".into(),
+        phase: Phase::Aggregation,
+        aggregation_steps: 0,
+        aggregation_wall_s: 0.0,
+        rows: Vec::new(),
+        packing: SnapshotData::from_packing(packing),
+        plan: None,
+    })
+}
+
+/// The checkpoint of the run in `dir`, to be continued with `config` (refused without
+/// `options.resume`, or where `config` may not continue the stored one, [`check_resumable`]). The
+/// temporary files of an interrupted write are removed, and `config` replaces the stored one.
+fn resumed_checkpoint(
+    config: &Config,
+    dir: &Path,
+    options: &RunOptions,
+    log: &ConsoleMonitor,
+) -> Result<Checkpoint, RunError> {
+    if !options.resume {
+        return Err(RunError::Exists {
+            dir: dir.display().to_string(),
+        });
+    }
+    let config_path = dir.join("config.toml");
+    let stored = Config::from_file(&config_path, &[])?;
+    let cp = read_checkpoint(&dir.join("checkpoint.json"))?;
+    // A run killed in the middle of an atomic write leaves its temporary file behind.
+    snapshot::remove_stale_temporaries(dir)?;
+    snapshot::remove_stale_temporaries(&dir.join("states"))?;
+    check_resumable(&stored, config, &cp, dir)?;
+    if stored != *config {
+        snapshot::write_atomic(&config_path, config.to_toml().as_bytes())?;
+    }
+    log.line(&format!("resuming {} from {:?}", dir.display(), cp.phase));
+    Ok(cp)
+}
+
+/// The packing of a checkpoint, refused where it does not have the config's `sample.n` disks.
+fn checkpoint_packing(
+    config: &Config,
+    checkpoint: &Checkpoint,
+    checkpoint_path: &Path,
+) -> Result<Packing, RunError> {
     let origin = checkpoint_path.display().to_string();
-    let mut packing = checkpoint.packing.clone().into_packing(&origin)?;
+    let packing = checkpoint.packing.clone().into_packing(&origin)?;
     if packing.len() != config.sample.n {
         return Err(RunError::Input {
             path: origin,
@@ -239,101 +387,147 @@ fn run_sample_prefixed(
             ),
         });
     }
+    Ok(packing)
+}
 
-    // Aggregation.
-    if checkpoint.phase == Phase::Aggregation {
+/// A sample on its way: its config, its directory, the checkpoint written after every chunk of
+/// aggregation and every state, and its progress lines.
+struct SampleRun<'a> {
+    config: &'a Config,
+    law: LawParams,
+    dir: &'a Path,
+    checkpoint_path: PathBuf,
+    checkpoint: Checkpoint,
+    log: ConsoleMonitor,
+}
+
+impl SampleRun<'_> {
+    /// Aggregate `packing` chunk by chunk (a checkpoint after each) until the stage is over; then
+    /// `aggregated.json/.xyz`. Refused past `aggregation.max_time`.
+    fn aggregate(&mut self, packing: &mut Packing) -> Result<(), RunError> {
+        let config = self.config;
         let a = &config.aggregation;
-        log.stage("aggregation".into(), None);
+        self.log.stage("aggregation".into(), None);
         loop {
             let t0 = Instant::now();
             let outcome = aggregate_chunk(
-                &law,
+                &self.law,
                 &a.dynamics(&config.dynamics),
-                &mut packing,
+                packing,
                 a.checkpoint_interval,
                 a.cluster_check(),
                 0.0,
-                &mut log,
+                &mut self.log,
             )
-            .map_err(|e| stopped(SolverError::from(e), &checkpoint_path, &checkpoint))?;
-            checkpoint.aggregation_steps += outcome.steps;
-            checkpoint.aggregation_wall_s += t0.elapsed().as_secs_f64();
+            .map_err(|e| {
+                stopped(
+                    SolverError::from(e),
+                    &self.checkpoint_path,
+                    &self.checkpoint,
+                )
+            })?;
+            self.checkpoint.aggregation_steps += outcome.steps;
+            self.checkpoint.aggregation_wall_s += t0.elapsed().as_secs_f64();
             if outcome.done {
-                checkpoint.phase = Phase::States { done: 0 };
-                snapshot::save(&dir.join("aggregated.json"), &packing)?;
-                snapshot::save_xyz(&dir.join("aggregated.xyz"), &packing, &[])?;
+                self.checkpoint.phase = Phase::States { done: 0 };
+                snapshot::save(&self.dir.join("aggregated.json"), packing)?;
+                snapshot::save_xyz(&self.dir.join("aggregated.xyz"), packing, &[])?;
             }
-            checkpoint.packing = SnapshotData::from_packing(&packing);
-            write_checkpoint(&checkpoint_path, &checkpoint)?;
+            self.checkpoint.packing = SnapshotData::from_packing(packing);
+            write_checkpoint(&self.checkpoint_path, &self.checkpoint)?;
             if outcome.done {
-                let c = outcome.clusters;
-                let clusters = if c.count == 1 {
-                    "one cluster".to_string()
-                } else {
-                    format!(
-                        "{} clusters, the largest {} of {} disks",
-                        c.count,
-                        c.largest,
-                        packing.len()
-                    )
-                };
-                log.line(&format!(
-                    "aggregation done: {clusters} at t = {:.1} T0, Phi = {:.4}, {:.1} s",
-                    packing.time,
-                    packing.solid_fraction(),
-                    checkpoint.aggregation_wall_s
-                ));
-                break;
+                self.log_aggregation_done(&outcome, packing);
+                return Ok(());
             }
             if packing.time >= a.max_time {
                 return Err(RunError::Aggregation {
                     clusters: outcome.clusters.count,
                     time: packing.time,
-                    checkpoint: checkpoint_path.display().to_string(),
+                    checkpoint: self.checkpoint_path.display().to_string(),
                 });
             }
         }
     }
 
-    // Equilibrium states.
-    let p = &config.protocol;
-    let states: Vec<PlannedState> = checkpoint.plan.clone().unwrap_or_else(|| {
-        plan(
-            p.assembly_pressure,
-            p.final_pressure,
-            p.steps_per_decade,
-            p.unload_to,
-        )
-    });
-    let Phase::States { done } = checkpoint.phase else {
-        unreachable!("aggregation has ended")
-    };
-    let stability_check = StabilityCheck {
-        tolerance: config.equilibrium.stability_tolerance,
-        modes: config.equilibrium.stability_modes,
-    };
-    let mut equilibrator = equilibrator(config, config.equilibrium.solver);
-    for (index, planned) in states.iter().enumerate().skip(done) {
-        log.stage(
-            format!("{} {}/{}", planned.stage.name(), index + 1, states.len()),
-            Some(planned.pressure),
-        );
-        let t0 = Instant::now();
-        let load = Load::Isotropic {
-            pressure: planned.pressure,
+    fn log_aggregation_done(&self, outcome: &ChunkOutcome, packing: &Packing) {
+        let c = outcome.clusters;
+        let clusters = if c.count == 1 {
+            "one cluster".to_string()
+        } else {
+            format!(
+                "{} clusters, the largest {} of {} disks",
+                c.count,
+                c.largest,
+                packing.len()
+            )
         };
-        let mut report = equilibrator
-            .equilibrate(&mut packing, load, &mut log)
-            .map_err(|e| stopped(e, &checkpoint_path, &checkpoint))?;
-        if report.stability.is_none() && config.equilibrium.stability_check {
-            let st = stability_check.run(&law, &packing, load);
-            report.stability = Some(crate::statics::equilibrator::summary(&st));
+        self.log.line(&format!(
+            "aggregation done: {clusters} at t = {:.1} T0, Phi = {:.4}, {:.1} s",
+            packing.time,
+            packing.solid_fraction(),
+            self.checkpoint.aggregation_wall_s
+        ));
+    }
+
+    /// Bring `packing` to every state of the plan not done yet (the checkpoint's plan, else the
+    /// config's), saving each.
+    fn equilibrate_states(&mut self, packing: &mut Packing) -> Result<(), RunError> {
+        let config = self.config;
+        let p = &config.protocol;
+        let states: Vec<PlannedState> = self.checkpoint.plan.clone().unwrap_or_else(|| {
+            plan(
+                p.assembly_pressure,
+                p.final_pressure,
+                p.steps_per_decade,
+                p.unload_to,
+            )
+        });
+        let Phase::States { done } = self.checkpoint.phase else {
+            unreachable!("aggregation has ended")
+        };
+        let stability_check = StabilityCheck {
+            tolerance: config.equilibrium.stability_tolerance,
+            modes: config.equilibrium.stability_modes,
+        };
+        let mut equilibrator = equilibrator(config, config.equilibrium.solver);
+        for (index, planned) in states.iter().enumerate().skip(done) {
+            self.log.stage(
+                format!("{} {}/{}", planned.stage.name(), index + 1, states.len()),
+                Some(planned.pressure),
+            );
+            let t0 = Instant::now();
+            let load = Load::Isotropic {
+                pressure: planned.pressure,
+            };
+            let mut report = equilibrator
+                .equilibrate(packing, load, &mut self.log)
+                .map_err(|e| stopped(e, &self.checkpoint_path, &self.checkpoint))?;
+            if report.stability.is_none() && config.equilibrium.stability_check {
+                let st = stability_check.run(&self.law, packing, load);
+                report.stability = Some(crate::statics::equilibrator::summary(&st));
+            }
+            let row = self.state_row(index, planned, &report, packing, t0);
+            self.log_state(planned, &row, &report);
+            self.save_state(index, planned, packing, row)?;
         }
+        Ok(())
+    }
+
+    /// The row of `states.csv` of state `index`, reached by `report` in the time since `t0`.
+    fn state_row(
+        &self,
+        index: usize,
+        planned: &PlannedState,
+        report: &EquilibriumReport,
+        packing: &Packing,
+        t0: Instant,
+    ) -> StateRow {
+        let law = &self.law;
         let mobilised = crate::analysis::structure::mobilisation(
-            &law,
-            &crate::analysis::structure::interacting_pairs(&law, &packing),
+            law,
+            &crate::analysis::structure::interacting_pairs(law, packing),
         );
-        let row = StateRow {
+        StateRow {
             index,
             stage: planned.stage.name().to_string(),
             p_star: planned.pressure,
@@ -356,8 +550,11 @@ fn run_sample_prefixed(
             mean_strain_rate: report.strain_rate.mean(),
             sliding_fraction: mobilised.sliding,
             rolling_fraction: mobilised.rolling,
-        };
-        log.line(&format!(
+        }
+    }
+
+    fn log_state(&self, planned: &PlannedState, row: &StateRow, report: &EquilibriumReport) {
+        self.log.line(&format!(
             "{} P* = {:.4}: Phi = {:.4}, z = {:.3}, largest eps_dot {:.2e}/T0, residual {:.2e} F1, {}, {:.1} T0, {:.1} s",
             planned.stage.name(),
             planned.pressure,
@@ -373,30 +570,36 @@ fn run_sample_prefixed(
             row.sim_time,
             row.wall_s
         ));
+    }
+
+    /// Save state `index` (`states/state-NNN.json/.xyz`), its row in `states.csv` and the checkpoint
+    /// after it.
+    fn save_state(
+        &mut self,
+        index: usize,
+        planned: &PlannedState,
+        packing: &Packing,
+        row: StateRow,
+    ) -> Result<(), RunError> {
+        let dir = self.dir;
         let comment = [
             ("p_star", format!("{}", planned.pressure)),
             ("stage", planned.stage.name().to_string()),
         ];
-        snapshot::save(&dir.join(format!("states/state-{index:03}.json")), &packing)?;
+        snapshot::save(&dir.join(format!("states/state-{index:03}.json")), packing)?;
         snapshot::save_xyz(
             &dir.join(format!("states/state-{index:03}.xyz")),
-            &packing,
+            packing,
             &comment,
         )?;
-        checkpoint.rows.push(row);
-        write_states(dir, &checkpoint.rows)?;
-        checkpoint.phase = Phase::States { done: index + 1 };
-        checkpoint.packing = SnapshotData::from_packing(&packing);
-        write_checkpoint(&checkpoint_path, &checkpoint)?;
-        log.state_done();
+        self.checkpoint.rows.push(row);
+        write_states(dir, &self.checkpoint.rows)?;
+        self.checkpoint.phase = Phase::States { done: index + 1 };
+        self.checkpoint.packing = SnapshotData::from_packing(packing);
+        write_checkpoint(&self.checkpoint_path, &self.checkpoint)?;
+        self.log.state_done();
+        Ok(())
     }
-    write_states(dir, &checkpoint.rows)?;
-    Ok(SampleSummary {
-        dir: dir.to_path_buf(),
-        rows: checkpoint.rows,
-        aggregation_wall_s: checkpoint.aggregation_wall_s,
-        wall_s: start.elapsed().as_secs_f64(),
-    })
 }
 
 /// The error of a run stopped by a solver failure, saying what was kept.
@@ -482,8 +685,11 @@ struct ConsoleMonitor {
     stage_start: Instant,
     last: Instant,
     run_start: Instant,
+    /// States finished by this process, and their wall time, the assembly apart: it is one long
+    /// collapse, not a guide to the consolidation steps.
     states_done: usize,
     states_wall: f64,
+    assembly_wall: Option<f64>,
     previous_steps: u64,
     recent_steps: u64,
 }
@@ -502,6 +708,7 @@ impl ConsoleMonitor {
             run_start: now,
             states_done: 0,
             states_wall: 0.0,
+            assembly_wall: None,
             previous_steps: 0,
             recent_steps: 0,
         }
@@ -524,8 +731,27 @@ impl ConsoleMonitor {
     }
 
     fn state_done(&mut self) {
-        self.states_done += 1;
-        self.states_wall += self.stage_start.elapsed().as_secs_f64();
+        let wall = self.stage_start.elapsed().as_secs_f64();
+        if self.stage.starts_with("assembly") {
+            self.assembly_wall = Some(wall);
+        } else {
+            self.states_done += 1;
+            self.states_wall += wall;
+        }
+    }
+
+    /// The time left: the states after the current one (`k/total` in the stage's name, counted from
+    /// 1) at the mean wall time of the states finished so far, plus what the current one has left.
+    fn eta(&self, wall: f64) -> Option<f64> {
+        let (_, position) = self.stage.rsplit_once(' ')?;
+        let (k, total) = position.split_once('/')?;
+        let (k, total) = (k.parse::<usize>().ok()?, total.parse::<usize>().ok()?);
+        let mean = if self.states_done > 0 {
+            self.states_wall / self.states_done as f64
+        } else {
+            self.assembly_wall?
+        };
+        Some((total.saturating_sub(k) as f64 * mean + (mean - wall).max(0.0)).max(0.0))
     }
 }
 
@@ -572,67 +798,11 @@ impl Monitor for ConsoleMonitor {
         if p.relative_residual.is_finite() {
             text += &format!(", residual {:.2e} F1", p.relative_residual);
         }
-        if self.states_done > 0 {
-            if let Some((_, total)) = self
-                .stage
-                .rsplit_once(' ')
-                .and_then(|(_, f)| f.split_once('/'))
-            {
-                if let Ok(total) = total.parse::<usize>() {
-                    let mean = self.states_wall / self.states_done as f64;
-                    let left =
-                        total.saturating_sub(self.states_done) as f64 * mean - wall.min(mean);
-                    text += &format!(", ETA {:.0} s", left.max(0.0));
-                }
-            }
+        if let Some(left) = self.eta(wall) {
+            text += &format!(", ETA {left:.0} s");
         }
         self.line(&text);
     }
-}
-
-/// Start (or resume) an unloading ramp from state `state` of the run in `run_dir`, down to `to`, into
-/// `out` (same config; `protocol.steps_per_decade` sets the step).
-pub fn run_unloading(
-    run_dir: &Path,
-    state: usize,
-    to: f64,
-    out: &Path,
-    options: &RunOptions,
-) -> Result<SampleSummary, RunError> {
-    let record = RunRecord::load(run_dir)?;
-    let config = record.config;
-    if !out.join("checkpoint.json").exists() {
-        let row = record.rows.get(state).ok_or_else(|| RunError::Input {
-            path: run_dir.join("states.csv").display().to_string(),
-            message: format!(
-                "there is no state {state} (the run has {} states)",
-                record.rows.len()
-            ),
-        })?;
-        if !(to.is_finite() && to > 0.0 && to < row.p_star) {
-            return Err(RunError::Config(ConfigError::Value {
-                key: "--to".into(),
-                expected: format!("a pressure in (0, {}) (below the state's P*)", row.p_star),
-                got: to.to_string(),
-            }));
-        }
-        let packing = load_state(run_dir, state)?;
-        let states: Vec<PlannedState> =
-            crate::protocol::ramp(row.p_star, to, config.protocol.steps_per_decade)
-                .into_iter()
-                .skip(1)
-                .map(|pressure| PlannedState {
-                    stage: crate::protocol::Stage::Unloading,
-                    pressure,
-                })
-                .collect();
-        return run_plan(&config, &packing, states, out, options);
-    } else if !options.resume {
-        return Err(RunError::Exists {
-            dir: out.display().to_string(),
-        });
-    }
-    resume_plan(&config, out, options)
 }
 
 /// The equilibrator `solver` configured by `config` (`equilibrium`, `[dynamics]`, `[fire]`,
@@ -708,7 +878,8 @@ pub fn run_plan(
     resume_plan(config, out, options)
 }
 
-fn resume_plan(
+/// Continue the run of a plan in `out` (as [`run_plan`] started it).
+pub fn resume_plan(
     config: &Config,
     out: &Path,
     options: &RunOptions,
@@ -724,97 +895,28 @@ fn resume_plan(
     )
 }
 
-/// One state of a run refined by Newton (see [`refine_states`]).
-#[derive(Clone, Debug, Serialize)]
-pub struct RefinedState {
-    pub index: usize,
-    pub p_star: f64,
-    pub outcome: String,
-    pub iterations: usize,
-    pub residual_before: f64,
-    pub residual_after: f64,
-    pub solid_fraction_before: f64,
-    pub solid_fraction_after: f64,
-    /// Largest displacement of a disk from the saved state (units of `a`).
-    pub largest_displacement: f64,
-    pub wall_s: f64,
-}
+#[cfg(test)]
+mod tests {
+    use super::ConsoleMonitor;
 
-/// Refine every saved state of a run to a tighter tolerance with damped Newton at the state's `P*`
-/// (a precise equilibrium, and a check that the saved state lies next to one). Writes
-/// `states/state-NNN-refined.json` for the converged ones and `refined.csv`.
-pub fn refine_states(dir: &Path, tolerance: f64) -> Result<Vec<RefinedState>, RunError> {
-    use crate::statics::assemble::StaticProblem;
-    use crate::statics::newton::{solve_increment, NewtonParams, Outcome};
-    let record = RunRecord::load(dir)?;
-    let law = record.config.law.params();
-    let mut out = Vec::new();
-    for row in &record.rows {
-        let t0 = Instant::now();
-        let packing = load_state(dir, row.index)?;
-        let load = Load::Isotropic {
-            pressure: row.p_star,
-        };
-        let problem = StaticProblem::new(law, load, &packing, 0.05);
-        let zero = vec![0.0; problem.dofs()];
-        let before = crate::statics::newton::relative_residual(&problem, &zero);
-        let (q, report) = solve_increment(&problem, tolerance, &NewtonParams::default());
-        let refined = problem.packing_at(&q);
-        let n = packing.len();
-        let largest_displacement = (0..n)
-            .map(|i| q[3 * i].hypot(q[3 * i + 1]))
-            .fold(0.0, f64::max);
-        if report.outcome == Outcome::Converged {
-            snapshot::save(
-                &dir.join(format!("states/state-{:03}-refined.json", row.index)),
-                &refined,
-            )?;
-        }
-        out.push(RefinedState {
-            index: row.index,
-            p_star: row.p_star,
-            outcome: report.outcome.to_string(),
-            iterations: report.iterations,
-            residual_before: before,
-            residual_after: report.relative_residual,
-            solid_fraction_before: packing.solid_fraction(),
-            solid_fraction_after: refined.solid_fraction(),
-            largest_displacement,
-            wall_s: t0.elapsed().as_secs_f64(),
-        });
+    #[test]
+    fn the_eta_counts_the_states_left_in_the_plan_and_leaves_the_assembly_out() {
+        let mut m = ConsoleMonitor::new(false, 10);
+        m.stage("assembly 1/26".into(), Some(0.01));
+        assert_eq!(m.eta(1.0), None, "no state done: no estimate");
+        m.assembly_wall = Some(800.0);
+        m.stage("consolidation 2/26".into(), Some(0.0133));
+        // Only the assembly is done: its wall time is the estimate.
+        assert_eq!(m.eta(100.0), Some(24.0 * 800.0 + 700.0));
+        // Resumed at state 23 of 26 with two states of 100 s done by this process.
+        m.states_done = 2;
+        m.states_wall = 200.0;
+        m.stage("consolidation 23/26".into(), Some(5.6));
+        assert_eq!(m.eta(30.0), Some(3.0 * 100.0 + 70.0));
+        assert_eq!(
+            m.eta(500.0),
+            Some(300.0),
+            "a long state adds nothing of its own"
+        );
     }
-    let cells: Vec<Vec<String>> = out
-        .iter()
-        .map(|r| {
-            vec![
-                r.index.to_string(),
-                format!("{:.6}", r.p_star),
-                format!("\"{}\"", r.outcome),
-                r.iterations.to_string(),
-                format!("{:.3e}", r.residual_before),
-                format!("{:.3e}", r.residual_after),
-                format!("{:.6}", r.solid_fraction_before),
-                format!("{:.6}", r.solid_fraction_after),
-                format!("{:.3e}", r.largest_displacement),
-                format!("{:.3}", r.wall_s),
-            ]
-        })
-        .collect();
-    write_csv(
-        &dir.join("refined.csv"),
-        &[
-            "index",
-            "p_star",
-            "outcome",
-            "iterations",
-            "residual_before",
-            "residual_after",
-            "solid_fraction_before",
-            "solid_fraction_after",
-            "largest_displacement",
-            "wall_s",
-        ],
-        &cells,
-    )?;
-    Ok(out)
 }

@@ -1,7 +1,7 @@
-//! The stress suite: the program run on parameters and scenes nobody tried, each case ending in a named
-//! [`Outcome`] that is set beside the one expected (`cohpack stress [--quick] --out DIR`, written as
-//! `DIR/stress.csv` and `DIR/stress.md`; the run directories of the whole-protocol cases stay under
-//! `DIR/cases/`).
+//! The `stress` command, the stress suite: the program run on parameters and scenes nobody tried, each
+//! case ending in a named [`CaseOutcome`] that is set beside the one expected (`cohpack stress
+//! [--quick] --out DIR`, written as `DIR/stress.csv` and `DIR/stress.md`; the run directories of the
+//! whole-protocol cases stay under `DIR/cases/`).
 //!
 //! The matrix: the normal stiffness `K_N a / F0` in {1e3, 1e5, 1e7}; the rolling-resistance length
 //! `mu_R / a` in {0, 0.005, 0.5}; `P*` from 1e-4 to 1e3; `N` from 2 (too small for a periodic cell: refused
@@ -10,12 +10,13 @@
 //! resistance; time steps past the stability limit of velocity Verlet (the blow-up must be detected, the
 //! run stopped with a message and no NaN written); the static solver on singular and indefinite
 //! stiffness. Every file a whole-protocol case leaves is scanned for non-finite numbers, and a case whose
-//! files hold one ends as [`Outcome::Failed`] whatever else it did: the program must never write NaN.
+//! files hold one ends as [`CaseOutcome::Failed`] whatever else it did: the program must never write NaN.
 //!
 //! `quick` picks the small cases (a few seconds in all, run as tests in `tests/stress.rs`); the full
 //! suite adds larger `N`, ramps over the whole range of `P*` and the static equilibrator on stiff grains.
 
 use crate::commands::run::{run_sample, RunOptions};
+use crate::commands::Output;
 use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
 use crate::equilibrium::{DynamicsError, Equilibrator, EquilibriumReport, Silent, SolverError};
 use crate::io::config::Config;
@@ -26,16 +27,74 @@ use crate::model::{Cell, Grains, LawParams, Load, Packing};
 use crate::statics::assemble::StaticProblem;
 use crate::statics::equilibrator::{StabilityCheck, StaticEquilibrator, StaticParams};
 use crate::statics::fire::FireParams;
-use crate::statics::newton::{solve_increment, NewtonParams, Outcome as NewtonOutcome};
+use crate::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
+use anyhow::Context;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;
 
+/// The stress suite: the program on extreme parameters and scenes (stiffness, rolling resistance,
+/// P* from 1e-4 to 1e3, N from 2 to 1e5, touching disks, floppy chains, time steps past the stability
+/// limit, singular and indefinite static problems), each case ending in a named outcome; writes
+/// DIR/stress.csv and DIR/stress.md (run directories under DIR/cases/). Exits non-zero when a case
+/// does not end as expected.
+#[derive(clap::Args)]
+pub struct StressArgs {
+    /// Only the small cases (seconds).
+    #[arg(long)]
+    pub quick: bool,
+    #[command(flatten)]
+    pub output: Output,
+}
+
+/// `cohpack stress`: run the suite (a line per case), refused when a case did not end as expected.
+pub fn execute(args: StressArgs) -> anyhow::Result<()> {
+    let out = &args.output.out;
+    let results = run_suite(args.quick, out, |r| {
+        println!(
+            "{:<10} {:<32} {:<20} {}{} ({:.2} s)",
+            r.group,
+            r.name,
+            r.outcome.name(),
+            if r.as_expected {
+                ""
+            } else {
+                "UNEXPECTED, expected "
+            },
+            if r.as_expected {
+                ""
+            } else {
+                r.expected.as_str()
+            },
+            r.wall_s
+        );
+    })
+    .with_context(|| format!("stress suite into {}", out.display()))?;
+    let unexpected: Vec<&str> = results
+        .iter()
+        .filter(|r| !r.as_expected)
+        .map(|r| r.name.as_str())
+        .collect();
+    println!(
+        "{}: {} cases",
+        out.join("stress.md").display(),
+        results.len()
+    );
+    if !unexpected.is_empty() {
+        anyhow::bail!(
+            "{} stress case(s) did not end as expected: {}",
+            unexpected.len(),
+            unexpected.join(", ")
+        );
+    }
+    Ok(())
+}
+
 /// How a stress case ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Outcome {
-    /// Every state met the equilibrium criterion of MODEL.md section 5.
+pub enum CaseOutcome {
+    /// Every state met the equilibrium criterion of docs/MODEL.md section 5.
     Equilibrium,
     /// The run ended, but at least one state is recorded with `equilibrium = false` (time budget spent).
     NotInEquilibrium,
@@ -57,19 +116,19 @@ pub enum Outcome {
     Failed,
 }
 
-impl Outcome {
+impl CaseOutcome {
     pub fn name(&self) -> &'static str {
         match self {
-            Outcome::Equilibrium => "equilibrium",
-            Outcome::NotInEquilibrium => "not-in-equilibrium",
-            Outcome::Converged => "converged",
-            Outcome::Stalled => "stalled",
-            Outcome::Diverged => "diverged",
-            Outcome::BlowUpDetected => "blow-up-detected",
-            Outcome::CellTooSmall => "cell-too-small",
-            Outcome::RefusedInput => "refused-input",
-            Outcome::Built => "built",
-            Outcome::Failed => "failed",
+            CaseOutcome::Equilibrium => "equilibrium",
+            CaseOutcome::NotInEquilibrium => "not-in-equilibrium",
+            CaseOutcome::Converged => "converged",
+            CaseOutcome::Stalled => "stalled",
+            CaseOutcome::Diverged => "diverged",
+            CaseOutcome::BlowUpDetected => "blow-up-detected",
+            CaseOutcome::CellTooSmall => "cell-too-small",
+            CaseOutcome::RefusedInput => "refused-input",
+            CaseOutcome::Built => "built",
+            CaseOutcome::Failed => "failed",
         }
     }
 }
@@ -105,7 +164,7 @@ pub struct Case {
     pub parameters: String,
     pub scenario: Scenario,
     /// The outcomes that count as right (the first is the one expected).
-    pub expected: Vec<Outcome>,
+    pub expected: Vec<CaseOutcome>,
     pub quick: bool,
 }
 
@@ -116,7 +175,7 @@ pub struct CaseResult {
     pub name: String,
     pub parameters: String,
     pub expected: String,
-    pub outcome: Outcome,
+    pub outcome: CaseOutcome,
     /// The outcome is one of those expected.
     pub as_expected: bool,
     /// States recorded (whole-protocol cases).
@@ -130,106 +189,138 @@ pub struct CaseResult {
     pub detail: String,
 }
 
+/// A whole-protocol case: the default config with the `--set` overrides `sets`.
 fn protocol(
+    group: &'static str,
+    name: String,
+    parameters: String,
+    sets: Vec<String>,
+    expected: &[CaseOutcome],
+    quick: bool,
+) -> Case {
+    Case {
+        group,
+        name,
+        parameters,
+        scenario: Scenario::Protocol(sets),
+        expected: expected.to_vec(),
+        quick,
+    }
+}
+
+/// A case on a hand-made scene.
+fn scene(
     group: &'static str,
     name: &str,
     parameters: &str,
-    sets: &[&str],
-    expected: &[Outcome],
+    scenario: Scenario,
+    expected: &[CaseOutcome],
     quick: bool,
 ) -> Case {
     Case {
         group,
         name: name.to_string(),
         parameters: parameters.to_string(),
-        scenario: Scenario::Protocol(sets.iter().map(|s| s.to_string()).collect()),
+        scenario,
         expected: expected.to_vec(),
         quick,
     }
 }
 
+/// The overrides of a small whole-protocol case: `n` disks, seed 4, at most 500 T0 per state, then
+/// `extra`.
+fn small(n: usize, extra: &[&str]) -> Vec<String> {
+    let mut v = vec![
+        format!("sample.n={n}"),
+        "sample.seed=4".into(),
+        "equilibrium.max_time=500".into(),
+    ];
+    v.extend(extra.iter().map(|s| s.to_string()));
+    v
+}
+
 /// The cases of the suite (`quick`: only the small ones).
 pub fn cases(quick: bool) -> Vec<Case> {
-    use Outcome::*;
-    let small = |n: usize| -> Vec<String> {
-        vec![
-            format!("sample.n={n}"),
-            "sample.seed=4".into(),
-            "equilibrium.max_time=500".into(),
-        ]
-    };
-    let with = |n: usize, extra: &[&str]| -> Vec<String> {
-        let mut v = small(n);
-        v.extend(extra.iter().map(|s| s.to_string()));
-        v
-    };
+    let mut all = stiffness_cases();
+    all.extend(rolling_cases());
+    all.extend(pressure_cases());
+    all.extend(size_cases());
+    all.extend(time_step_cases());
+    all.extend(static_solver_cases());
+    all.extend(scene_cases());
+    all.retain(|c| c.quick || !quick);
+    all
+}
+
+/// Stiffness: the time step follows sqrt(m / K_N), so K_N = 1e7 takes 10 times the steps of 1e5.
+fn stiffness_cases() -> Vec<Case> {
     let mut all = Vec::new();
-    let mut push = |group,
-                    name: String,
-                    parameters: String,
-                    sets: Vec<String>,
-                    expected: &[Outcome],
-                    quick| {
-        let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
-        all.push(protocol(group, &name, &parameters, &sets, expected, quick));
-    };
-    // Stiffness: the time step follows sqrt(m / K_N), so K_N = 1e7 takes 10 times the steps of 1e5.
     for (k_n, label) in [(1e3, "1e3"), (1e5, "1e5"), (1e7, "1e7")] {
         for n in [16usize, 64] {
-            push(
+            all.push(protocol(
                 "stiffness",
                 format!("k_n-{label}-n{n}"),
                 format!("K_N a/F0 = {label}, N = {n}, P* 0.01 -> 0.0178"),
-                with(
+                small(
                     n,
                     &[&format!("law.k_n={k_n}"), "protocol.final_pressure=0.0178"],
                 ),
-                &[Equilibrium],
+                &[CaseOutcome::Equilibrium],
                 n == 16 && k_n != 1e5,
-            );
+            ));
         }
     }
-    // Rolling resistance.
+    all
+}
+
+/// Rolling resistance.
+fn rolling_cases() -> Vec<Case> {
+    let mut all = Vec::new();
     for mu_r in ["0", "0.005", "0.5"] {
         for n in [16usize, 64] {
-            push(
+            all.push(protocol(
                 "rolling",
                 format!("mu_r-{mu_r}-n{n}"),
                 format!("mu_R/a = {mu_r}, N = {n}, P* 0.01 -> 0.0178"),
-                with(
+                small(
                     n,
                     &[
                         &format!("law.mu_r={mu_r}"),
                         "protocol.final_pressure=0.0178",
                     ],
                 ),
-                &[Equilibrium],
+                &[CaseOutcome::Equilibrium],
                 n == 16,
-            );
+            ));
         }
     }
-    // Pressure: single states at the ends of the range, and the whole range in one ramp.
+    all
+}
+
+/// Pressure: single states at the ends of the range, and the whole range in one ramp.
+fn pressure_cases() -> Vec<Case> {
+    let mut all = Vec::new();
     for (p, label) in [(1e-4, "1e-4"), (1e3, "1e3")] {
-        push(
+        all.push(protocol(
             "pressure",
             format!("p-{label}-n16"),
             format!("P* = {label} straight after aggregation, N = 16"),
-            with(
+            small(
                 16,
                 &[
                     &format!("protocol.assembly_pressure={p}"),
                     &format!("protocol.final_pressure={p}"),
                 ],
             ),
-            &[Equilibrium],
+            &[CaseOutcome::Equilibrium],
             true,
-        );
+        ));
     }
-    push(
+    all.push(protocol(
         "pressure",
         "ramp-1e-4-to-1e3-n64".into(),
         "P* 1e-4 -> 1e3, one state per decade, N = 64".into(),
-        with(
+        small(
             64,
             &[
                 "protocol.assembly_pressure=1e-4",
@@ -237,14 +328,14 @@ pub fn cases(quick: bool) -> Vec<Case> {
                 "protocol.steps_per_decade=1",
             ],
         ),
-        &[Equilibrium],
+        &[CaseOutcome::Equilibrium],
         false,
-    );
-    push(
+    ));
+    all.push(protocol(
         "pressure",
         "ramp-1e-4-to-1e3-k_n-1e7-n16".into(),
         "P* 1e-4 -> 1e3, one state per decade, K_N a/F0 = 1e7, N = 16".into(),
-        with(
+        small(
             16,
             &[
                 "law.k_n=1e7",
@@ -253,21 +344,27 @@ pub fn cases(quick: bool) -> Vec<Case> {
                 "protocol.steps_per_decade=1",
             ],
         ),
-        &[Equilibrium],
+        &[CaseOutcome::Equilibrium],
         false,
-    );
-    // Size.
+    ));
+    all
+}
+
+/// Size.
+fn size_cases() -> Vec<Case> {
+    use CaseOutcome::*;
+    let mut all = Vec::new();
     for (n, expected, quick) in [
         (2usize, RefusedInput, true),
         (5, Equilibrium, true),
         (8, Equilibrium, true),
         (400, Equilibrium, false),
     ] {
-        push(
+        all.push(protocol(
             "size",
             format!("n-{n}"),
             format!("N = {n}, P* = 0.01"),
-            with(n, &["protocol.final_pressure=0.01"]),
+            small(n, &["protocol.final_pressure=0.01"]),
             // Whether 5 disks fit depends on the radii drawn (the cell edge must exceed 2 (2 R_max +
             // D0 + skin)); 2 never fit at Phi_I = 0.36. Five disks that fit at the start may not
             // after the assembly's collapse: the undamped cell carries the compression on until the
@@ -278,21 +375,27 @@ pub fn cases(quick: bool) -> Vec<Case> {
                 std::slice::from_ref(&expected)
             },
             quick,
-        );
+        ));
     }
-    // Time steps past the stability limit (velocity Verlet: dt omega < 2 for one contact, about
-    // 2 / sqrt(z) for a disk with z contacts).
+    all
+}
+
+/// Time steps past the stability limit (velocity Verlet: dt omega < 2 for one contact, about
+/// 2 / sqrt(z) for a disk with z contacts).
+fn time_step_cases() -> Vec<Case> {
+    use CaseOutcome::*;
+    let mut all = Vec::new();
     for (factor, expected, quick) in [
         ("1.5", &[NotInEquilibrium, BlowUpDetected][..], false),
         ("2", &[BlowUpDetected, CellTooSmall][..], true),
         ("5", &[BlowUpDetected][..], true),
         ("50", &[BlowUpDetected][..], true),
     ] {
-        push(
+        all.push(protocol(
             "time-step",
             format!("time_step_factor-{factor}"),
             format!("dt omega_max = {factor} (default 0.2), N = 16, P* 0.01 -> 1e3 (1 per decade)"),
-            with(
+            small(
                 16,
                 &[
                     &format!("dynamics.time_step_factor={factor}"),
@@ -303,13 +406,18 @@ pub fn cases(quick: bool) -> Vec<Case> {
             ),
             expected,
             quick,
-        );
+        ));
     }
-    push(
+    all
+}
+
+/// The static equilibrator through a whole protocol on stiff grains.
+fn static_solver_cases() -> Vec<Case> {
+    vec![protocol(
         "statics",
         "static-solver-k_n-1e7-n16".into(),
         "static equilibrator, K_N a/F0 = 1e7, N = 16, P* 0.01 -> 1".into(),
-        with(
+        small(
             16,
             &[
                 "law.k_n=1e7",
@@ -318,18 +426,16 @@ pub fn cases(quick: bool) -> Vec<Case> {
                 "protocol.steps_per_decade=2",
             ],
         ),
-        &[Equilibrium],
+        &[CaseOutcome::Equilibrium],
         false,
-    );
-    let scene = |group, name: &str, parameters: &str, scenario, expected: &[Outcome], quick| Case {
-        group,
-        name: name.to_string(),
-        parameters: parameters.to_string(),
-        scenario,
-        expected: expected.to_vec(),
-        quick,
-    };
-    all.extend([
+    )]
+}
+
+/// The hand-made scenes: large `N` set up only, touching disks, floppy chains, singular and indefinite
+/// static problems.
+fn scene_cases() -> Vec<Case> {
+    use CaseOutcome::*;
+    vec![
         scene(
             "size",
             "setup-n-100000",
@@ -410,9 +516,7 @@ pub fn cases(quick: bool) -> Vec<Case> {
             &[Equilibrium],
             true,
         ),
-    ]);
-    all.retain(|c| c.quick || !quick);
-    all
+    ]
 }
 
 /// Run one case; a whole-protocol case runs into `dir/cases/NAME` (replaced if it exists).
@@ -428,7 +532,7 @@ pub fn run_case(case: &Case, dir: &Path) -> CaseResult {
             .map(|o| o.name())
             .collect::<Vec<_>>()
             .join(" or "),
-        outcome: Outcome::Failed,
+        outcome: CaseOutcome::Failed,
         as_expected: false,
         states: 0,
         residual: f64::NAN,
@@ -441,92 +545,100 @@ pub fn run_case(case: &Case, dir: &Path) -> CaseResult {
             protocol_case(sets, &dir.join("cases").join(&case.name), &mut r)
         }
         Scenario::Setup { n } => setup_case(*n, &mut r),
-        Scenario::TouchingPair { statics } => {
-            let law = LawParams::paper(0.005);
-            let mut p = Packing::at_rest(
-                Cell::square(10.0),
-                Grains::from_radii(vec![0.5, 0.5]),
-                vec![[0.3, 0.5], [0.4, 0.5]],
-            );
-            let report = equilibrate(&law, &mut p, Load::FixedCell, *statics);
-            let gap_check = |p: &Packing| {
-                let l = p.cell.branch(p.position[0], p.position[1]);
-                let gap = l[0].hypot(l[1]) - 1.0;
-                let state = if (gap - law.rest_gap()).abs() < 1e-9 {
-                    "bonded at the rest gap"
-                } else if gap >= law.adhesion_range - 1e-12 {
-                    "apart, out of the adhesion range (force-free)"
-                } else {
-                    "neither bonded nor apart"
-                };
-                format!(
-                    "{state}: gap {gap:.6e} a (rest gap -F0/K_N = {:.6e} a)",
-                    law.rest_gap()
-                )
-            };
-            report_case(report, &p, &mut r, gap_check);
-        }
-        Scenario::TouchingCrystal { pressure } => {
-            let law = LawParams::paper(0.005);
-            let mut p = Packing::triangular_crystal(8, 8, 1.0, 0.5);
-            let report = equilibrate(
-                &law,
-                &mut p,
-                Load::Isotropic {
-                    pressure: *pressure,
-                },
-                false,
-            );
-            report_case(report, &p, &mut r, |p| {
-                format!("Phi = {:.6}", p.solid_fraction())
-            });
-        }
-        Scenario::FloppyChain { statics } => {
-            let law = LawParams::paper(0.0);
-            let mut p = bent_chain(8, &law);
-            let report = equilibrate(&law, &mut p, Load::FixedCell, *statics);
-            report_case(report, &p, &mut r, |p| {
-                let st =
-                    crate::statics::stability::dense_stability(&law, p, Load::FixedCell, 1e-9, 3);
-                format!(
-                    "stability {} ({} floppy, {} negative modes)",
-                    st.verdict.name(),
-                    st.floppy_modes,
-                    st.negative_modes
-                )
-            });
-        }
-        Scenario::StaticSingular => {
-            let law = LawParams::paper(0.005);
-            let mut p =
-                Packing::triangular_crystal(6, 6, 1.0 - 1e-5, 0.5).with_free_disks(4.0, &[0.4]);
-            // Disk 0 pushed off its site: Newton must iterate (and factorise) with the free disk's
-            // three zero modes in the tangent.
-            p.position[0][0] += 2e-6 / p.cell.lengths[0];
-            p.position[0][1] += 1e-6 / p.cell.lengths[1];
-            newton_case(&law, &p, &mut r);
-        }
-        Scenario::StaticIndefinite => {
-            let law = LawParams::paper(0.005);
-            let mut p = Packing::at_rest(
-                Cell::square(10.0),
-                Grains::from_radii(vec![0.5, 0.5]),
-                vec![[0.4, 0.5], [0.4 + (1.0 + 5e-4) / 10.0, 0.5]],
-            );
-            let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
-            let (_, newton) = solve_increment(&problem, 1e-10, &NewtonParams::default());
-            let report = equilibrate(&law, &mut p, Load::FixedCell, true);
-            report_case(report, &p, &mut r, |_| {
-                format!(
-                    "Newton alone: {} after {} iterations (residual {:.2e} F1)",
-                    newton.outcome, newton.iterations, newton.relative_residual
-                )
-            });
-        }
+        Scenario::TouchingPair { statics } => touching_pair_case(*statics, &mut r),
+        Scenario::TouchingCrystal { pressure } => touching_crystal_case(*pressure, &mut r),
+        Scenario::FloppyChain { statics } => floppy_chain_case(*statics, &mut r),
+        Scenario::StaticSingular => static_singular_case(&mut r),
+        Scenario::StaticIndefinite => static_indefinite_case(&mut r),
     }
     r.as_expected = case.expected.contains(&r.outcome);
     r.wall_s = start.elapsed().as_secs_f64();
     r
+}
+
+/// Two disks exactly touching (gap 0) in a large fixed cell, brought to rest: bonded at the rest gap,
+/// or apart out of the adhesion range.
+fn touching_pair_case(statics: bool, r: &mut CaseResult) {
+    let law = LawParams::paper(0.005);
+    let mut p = Packing::at_rest(
+        Cell::square(10.0),
+        Grains::from_radii(vec![0.5, 0.5]),
+        vec![[0.3, 0.5], [0.4, 0.5]],
+    );
+    let report = equilibrate(&law, &mut p, Load::FixedCell, statics);
+    let gap_check = |p: &Packing| {
+        let l = p.cell.branch(p.position[0], p.position[1]);
+        let gap = l[0].hypot(l[1]) - 1.0;
+        let state = if (gap - law.rest_gap()).abs() < 1e-9 {
+            "bonded at the rest gap"
+        } else if gap >= law.adhesion_range - 1e-12 {
+            "apart, out of the adhesion range (force-free)"
+        } else {
+            "neither bonded nor apart"
+        };
+        format!(
+            "{state}: gap {gap:.6e} a (rest gap -F0/K_N = {:.6e} a)",
+            law.rest_gap()
+        )
+    };
+    report_case(report, &p, r, gap_check);
+}
+
+/// A triangular crystal of equal disks exactly touching, compressed at `pressure` (dynamics).
+fn touching_crystal_case(pressure: f64, r: &mut CaseResult) {
+    let law = LawParams::paper(0.005);
+    let mut p = Packing::triangular_crystal(8, 8, 1.0, 0.5);
+    let report = equilibrate(&law, &mut p, Load::Isotropic { pressure }, false);
+    report_case(report, &p, r, |p| {
+        format!("Phi = {:.6}", p.solid_fraction())
+    });
+}
+
+/// A bent chain without rolling resistance brought to rest, then its stability (floppy modes).
+fn floppy_chain_case(statics: bool, r: &mut CaseResult) {
+    let law = LawParams::paper(0.0);
+    let mut p = bent_chain(8, &law);
+    let report = equilibrate(&law, &mut p, Load::FixedCell, statics);
+    report_case(report, &p, r, |p| {
+        let st = crate::statics::stability::dense_stability(&law, p, Load::FixedCell, 1e-9, 3);
+        format!(
+            "stability {} ({} floppy, {} negative modes)",
+            st.verdict.name(),
+            st.floppy_modes,
+            st.negative_modes
+        )
+    });
+}
+
+/// Newton on a singular tangent: a crystal with a free disk far from it.
+fn static_singular_case(r: &mut CaseResult) {
+    let law = LawParams::paper(0.005);
+    let mut p = Packing::triangular_crystal(6, 6, 1.0 - 1e-5, 0.5).with_free_disks(4.0, &[0.4]);
+    // Disk 0 pushed off its site: Newton must iterate (and factorise) with the free disk's
+    // three zero modes in the tangent.
+    p.position[0][0] += 2e-6 / p.cell.lengths[0];
+    p.position[0][1] += 1e-6 / p.cell.lengths[1];
+    newton_case(&law, &p, r);
+}
+
+/// A pair in the attractive range (an indefinite tangent): Newton alone, then the static
+/// equilibrator.
+fn static_indefinite_case(r: &mut CaseResult) {
+    let law = LawParams::paper(0.005);
+    let mut p = Packing::at_rest(
+        Cell::square(10.0),
+        Grains::from_radii(vec![0.5, 0.5]),
+        vec![[0.4, 0.5], [0.4 + (1.0 + 5e-4) / 10.0, 0.5]],
+    );
+    let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
+    let (_, newton) = solve_increment(&problem, 1e-10, &NewtonParams::default());
+    let report = equilibrate(&law, &mut p, Load::FixedCell, true);
+    report_case(report, &p, r, |_| {
+        format!(
+            "Newton alone: {} after {} iterations (residual {:.2e} F1)",
+            newton.outcome, newton.iterations, newton.relative_residual
+        )
+    });
 }
 
 /// Run the suite into `dir`: `stress.csv`, `stress.md`, and the run directories under `cases/`.
@@ -597,7 +709,7 @@ fn write_tables(results: &[CaseResult], quick: bool, dir: &Path) -> Result<(), R
     let right = results.iter().filter(|r| r.as_expected).count();
     md.push_str(&format!(
         "# Stress suite{}\n\nCommand: `cohpack stress{} --out DIR` ({} cases, {} as expected, {:.0} s in all).\n\n\
-         Outcomes: equilibrium (every state met the criterion of MODEL.md section 5), not-in-equilibrium \
+         Outcomes: equilibrium (every state met the criterion of docs/MODEL.md section 5), not-in-equilibrium \
          (the run ended with states recorded as not in equilibrium), converged / stalled / diverged \
          (Newton), blow-up-detected (the run stopped with the message; nothing of the stage was written), \
          cell-too-small, refused-input (refused with the key named), built (setup only), failed (an \
@@ -636,7 +748,7 @@ fn protocol_case(sets: &[String], dir: &Path, r: &mut CaseResult) {
     let config = match Config::from_toml("", "stress case", sets) {
         Ok(c) => c,
         Err(e) => {
-            r.outcome = Outcome::RefusedInput;
+            r.outcome = CaseOutcome::RefusedInput;
             r.detail = e.to_string();
             return;
         }
@@ -667,9 +779,9 @@ fn protocol_case(sets: &[String], dir: &Path, r: &mut CaseResult) {
                 .fold(0.0, f64::max);
             let failed = rows.iter().filter(|row| !row.equilibrium).count();
             r.outcome = if failed == 0 {
-                Outcome::Equilibrium
+                CaseOutcome::Equilibrium
             } else {
-                Outcome::NotInEquilibrium
+                CaseOutcome::NotInEquilibrium
             };
             r.detail = match rows.last() {
                 Some(last) => format!(
@@ -682,22 +794,22 @@ fn protocol_case(sets: &[String], dir: &Path, r: &mut CaseResult) {
                 None => "no state".into(),
             };
             if !r.residual.is_finite() {
-                r.outcome = Outcome::Failed;
+                r.outcome = CaseOutcome::Failed;
                 r.detail = format!("a non-finite residual was recorded; {}", r.detail);
             }
         }
         Err(e) => {
             r.outcome = match &e {
-                RunError::Config(_) | RunError::Gas(_) => Outcome::RefusedInput,
+                RunError::Config(_) | RunError::Gas(_) => CaseOutcome::RefusedInput,
                 RunError::Stopped {
                     error: SolverError::Dynamics(DynamicsError::Unstable { .. }),
                     ..
-                } => Outcome::BlowUpDetected,
+                } => CaseOutcome::BlowUpDetected,
                 RunError::Stopped {
                     error: SolverError::Dynamics(DynamicsError::Neighbors(_)),
                     ..
-                } => Outcome::CellTooSmall,
-                _ => Outcome::Failed,
+                } => CaseOutcome::CellTooSmall,
+                _ => CaseOutcome::Failed,
             };
             r.detail = e.to_string();
             if let Ok(record) = crate::io::rundir::RunRecord::load(dir) {
@@ -706,7 +818,7 @@ fn protocol_case(sets: &[String], dir: &Path, r: &mut CaseResult) {
         }
     }
     if let Err(problem) = scan_for_non_finite(dir) {
-        r.outcome = Outcome::Failed;
+        r.outcome = CaseOutcome::Failed;
         r.detail = format!("{problem}; {}", r.detail);
     }
 }
@@ -760,7 +872,7 @@ fn setup_case(n: usize, r: &mut CaseResult) {
     let config = match Config::from_toml("", "stress case", &[format!("sample.n={n}")]) {
         Ok(c) => c,
         Err(e) => {
-            r.outcome = Outcome::RefusedInput;
+            r.outcome = CaseOutcome::RefusedInput;
             r.detail = e.to_string();
             return;
         }
@@ -769,7 +881,7 @@ fn setup_case(n: usize, r: &mut CaseResult) {
     let mut packing = match crate::commands::run::initial_gas(&config, 0) {
         Ok(p) => p,
         Err(e) => {
-            r.outcome = Outcome::RefusedInput;
+            r.outcome = CaseOutcome::RefusedInput;
             r.detail = e.to_string();
             return;
         }
@@ -794,9 +906,9 @@ fn setup_case(n: usize, r: &mut CaseResult) {
     r.steps = it.steps;
     let finite = packing.is_finite() && it.forces.force.iter().flatten().all(|f| f.is_finite());
     r.outcome = if finite {
-        Outcome::Built
+        CaseOutcome::Built
     } else {
-        Outcome::Failed
+        CaseOutcome::Failed
     };
     r.detail = format!(
         "{} pairs in the list; gas {gas_s:.2} s, list and forces {build_s:.2} s, one step {step_s:.3} s",
@@ -851,11 +963,11 @@ fn report_case(
             r.residual = report.residuals.relative();
             r.steps = report.steps;
             r.outcome = if !(r.residual.is_finite() && packing.is_finite()) {
-                Outcome::Failed
+                CaseOutcome::Failed
             } else if report.equilibrium {
-                Outcome::Equilibrium
+                CaseOutcome::Equilibrium
             } else {
-                Outcome::NotInEquilibrium
+                CaseOutcome::NotInEquilibrium
             };
             r.detail = measure(packing);
             if let Some(st) = report.stability {
@@ -868,11 +980,11 @@ fn report_case(
             }
         }
         Err(SolverError::Dynamics(e @ DynamicsError::Unstable { .. })) => {
-            r.outcome = Outcome::BlowUpDetected;
+            r.outcome = CaseOutcome::BlowUpDetected;
             r.detail = e.to_string();
         }
         Err(e) => {
-            r.outcome = Outcome::Failed;
+            r.outcome = CaseOutcome::Failed;
             r.detail = e.to_string();
         }
     }
@@ -886,11 +998,11 @@ fn newton_case(law: &LawParams, packing: &Packing, r: &mut CaseResult) {
     r.steps = report.iterations as u64;
     r.outcome = match report.outcome {
         _ if !(report.relative_residual.is_finite() && q.iter().all(|x| x.is_finite())) => {
-            Outcome::Failed
+            CaseOutcome::Failed
         }
-        NewtonOutcome::Converged => Outcome::Converged,
-        NewtonOutcome::Stalled { .. } | NewtonOutcome::Moved { .. } => Outcome::Stalled,
-        NewtonOutcome::Diverged { .. } => Outcome::Diverged,
+        NewtonOutcome::Converged => CaseOutcome::Converged,
+        NewtonOutcome::Stalled { .. } | NewtonOutcome::Moved { .. } => CaseOutcome::Stalled,
+        NewtonOutcome::Diverged { .. } => CaseOutcome::Diverged,
     };
     r.detail = format!(
         "{} in {} iterations, {} factorisations",

@@ -1,13 +1,61 @@
-//! Summaries of finished runs: a Markdown report with the solid fraction after assembly set beside a
+//! The `summary` command: summaries of finished runs, a Markdown report with the solid fraction after assembly set beside a
 //! reference (read from a file in `validation/`, never from the code), the consolidation curves as a table,
 //! the wall times, the keys in which each run differs from the defaults, and the curves as a figure.
 
+use crate::commands::{ArgHelp, Labels, Report, RunDirs};
 use crate::io::config::Config;
 use crate::io::plot::{Chart, Series};
 use crate::io::rundir::{RunError, RunRecord};
+use anyhow::Context;
 use serde::Deserialize;
 use std::fmt::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Summarise finished runs: Markdown report (with reference values from a file) and the curves figure.
+#[derive(clap::Args)]
+#[command(
+    arg_help("out", "The Markdown report to write"),
+    arg_help(
+        "labels",
+        "Label of each run (default: the directory name), in the order of the runs"
+    )
+)]
+pub struct SummaryArgs {
+    #[command(flatten)]
+    pub runs: RunDirs,
+    #[command(flatten)]
+    pub report: Report,
+    /// Reference values (e.g. validation/paper.toml).
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    #[command(flatten)]
+    pub labels: Labels,
+}
+
+/// `cohpack summary`: write the report (`OUT`) and its figure (`OUT-curves.svg/.png` beside it), and
+/// print the report.
+pub fn execute(args: SummaryArgs) -> anyhow::Result<()> {
+    let out = &args.report.out;
+    let mut records = Vec::new();
+    for (k, dir) in args.runs.runs.iter().enumerate() {
+        records.push((args.labels.of(k, dir), RunRecord::load(dir)?));
+    }
+    let reference = args
+        .reference
+        .map(|p| Reference::from_file(&p))
+        .transpose()?;
+    let figure = out.with_extension("").with_file_name(format!(
+        "{}-curves",
+        out.file_stem()
+            .map_or("report".into(), |s| s.to_string_lossy().to_string())
+    ));
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).with_context(|| format!("create {}", parent.display()))?;
+    }
+    let md = summarize(&records, reference.as_ref(), out, &figure)?;
+    print!("{md}");
+    Ok(())
+}
 
 /// A published solid fraction after assembly, for one rolling-resistance setting.
 #[derive(Clone, Debug, Deserialize)]

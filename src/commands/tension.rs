@@ -1,5 +1,6 @@
-//! The `tension` command: tensile strength of the states of a consolidation run (MODEL.md sections
-//! 7.5, 7.6 and 8; the paper's Fig. 5).
+//! The `tension` command: tensile strength of the states of a consolidation run (docs/MODEL.md sections
+//! 7.5, 7.6 and 8; the paper's Fig. 5); and `tension-figure`, the figure of several of its outputs
+//! together ([`tension_figure`]).
 //!
 //! For each chosen state (consolidated at `P_c*`):
 //! 1. unload it to a small pressure `P_u*` (default: the run's assembly pressure) with the run's
@@ -17,21 +18,201 @@
 //! `solid_fraction` and `z` are those of the unloaded state (the state tested); `z` counts the closed
 //! contacts over all disks, rattlers included, as the Rumpf estimate does.
 
+use crate::commands::{ArgHelp, Labels, Output, Quiet, RunDirs};
 use crate::dynamics::DynamicEquilibrator;
 use crate::equilibrium::{Equilibrator, Silent};
 use crate::io::config::{Config, ConfigError, Solver};
-use crate::io::rundir::{load_state, RunError, RunRecord};
+use crate::io::rundir::{load_state, RunError, RunRecord, StateRow};
 use crate::io::snapshot;
 use crate::io::table::write_csv;
-use crate::model::Packing;
+use crate::model::{LawParams, Packing};
 use crate::protocol::tensile_test::{
     smooth_tension, stepwise_tension, unload, GuardedDynamic, SmoothParams, SmoothResult,
-    StepwiseParams, StepwiseResult, TensionStep,
+    StabilityCheckFn, StepwiseParams, StepwiseResult, TensionStep,
 };
 use crate::statics::equilibrator::{summary, StabilityCheck, StaticEquilibrator};
 use crate::statics::limit::{limit_load, rumpf_estimate, LimitLoad};
+use anyhow::Context;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Tensile strength of the states of consolidation runs: unload each chosen state to a small P*,
+/// then the stepwise tension test (dynamic and static equilibrators), the smooth stretch, the limit
+/// load of the frozen network (LP) and the Rumpf estimate; writes DIR/tension.csv (one run; with
+/// several, DIR/<run>/tension.csv each) and the figure DIR/tension.svg/.png.
+#[derive(clap::Args)]
+pub struct TensionArgs {
+    #[command(flatten)]
+    pub runs: RunDirs,
+    #[command(flatten)]
+    pub output: Output,
+    /// State indices, comma-separated (default: the assembly state and one per decade).
+    #[arg(long, value_delimiter = ',')]
+    pub states: Option<Vec<usize>>,
+    /// Unload each state to this P* first (default: the run's assembly pressure).
+    #[arg(long)]
+    pub unload_to: Option<f64>,
+    /// Equilibrator of the unloading ramp: static or dynamic.
+    #[arg(long, default_value = "static")]
+    pub unload_solver: String,
+    /// Skip the stepwise test with the dynamic equilibrator (the slowest).
+    #[arg(long)]
+    pub no_stepwise_dynamic: bool,
+    /// Skip the stepwise test with the static equilibrator.
+    #[arg(long)]
+    pub no_stepwise_static: bool,
+    /// Skip the smooth stretch.
+    #[arg(long)]
+    pub no_smooth: bool,
+    /// Skip the limit-load LP.
+    #[arg(long)]
+    pub no_lp: bool,
+    /// Simulated time (T0) the dynamic equilibrator spends at most on one tension step.
+    #[arg(long, default_value_t = 200.0)]
+    pub dynamic_budget: f64,
+    /// Relaxation time (T0) the static equilibrator spends at most on one tension step.
+    #[arg(long, default_value_t = 100.0)]
+    pub static_budget: f64,
+    /// First tension of the stepwise sequence, as a fraction of the Rumpf estimate.
+    #[arg(long, default_value_t = 0.005)]
+    pub first_fraction: f64,
+    /// Ratio of two successive tensions of the stepwise sequence.
+    #[arg(long, default_value_t = 1.778_279_410_038_922_8)]
+    pub growth: f64,
+    /// Relative precision of the bisection (t_lost - t_sustained <= precision t_lost).
+    #[arg(long, default_value_t = 0.01)]
+    pub precision: f64,
+    /// Runaway threshold: linear cell strain from the unloaded state.
+    #[arg(long, default_value_t = 0.05)]
+    pub max_strain: f64,
+    /// Strain rate of the smooth stretch (1/T0).
+    #[arg(long, default_value_t = 1e-4)]
+    pub rate: f64,
+    #[command(flatten)]
+    pub quiet: Quiet,
+}
+
+impl TensionArgs {
+    /// The options of [`tension_command`], refused with the flag named where a value is out of range.
+    pub fn options(&self) -> anyhow::Result<TensionOptions> {
+        let unload_solver = match self.unload_solver.as_str() {
+            "static" => Solver::Static,
+            "dynamic" => Solver::Dynamic,
+            other => {
+                anyhow::bail!("--unload-solver: expected static or dynamic, got `{other}`")
+            }
+        };
+        let positive = [
+            ("--dynamic-budget", self.dynamic_budget),
+            ("--static-budget", self.static_budget),
+            ("--first-fraction", self.first_fraction),
+            ("--precision", self.precision),
+            ("--max-strain", self.max_strain),
+            ("--rate", self.rate),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                anyhow::bail!("{name}: expected a finite number > 0, got {value}");
+            }
+        }
+        let growth = self.growth;
+        if !(growth.is_finite() && growth > 1.0) {
+            anyhow::bail!("--growth: expected a finite number > 1, got {growth}");
+        }
+        let defaults = TensionOptions::default();
+        Ok(TensionOptions {
+            states: self.states.clone(),
+            unload_to: self.unload_to,
+            unload_solver,
+            stepwise_dynamic: !self.no_stepwise_dynamic,
+            stepwise_static: !self.no_stepwise_static,
+            smooth: !self.no_smooth,
+            lp: !self.no_lp,
+            first_fraction: self.first_fraction,
+            stepwise: StepwiseParams {
+                growth,
+                precision: self.precision,
+                max_strain: self.max_strain,
+                ..defaults.stepwise
+            },
+            dynamic_budget: self.dynamic_budget,
+            static_budget: self.static_budget,
+            smooth_params: SmoothParams {
+                rate: self.rate,
+                ..defaults.smooth_params
+            },
+            progress: !self.quiet.quiet,
+        })
+    }
+}
+
+/// `cohpack tension`: run the tests and print a line per state tested.
+pub fn execute(args: TensionArgs) -> anyhow::Result<()> {
+    let options = args.options()?;
+    let out = &args.output.out;
+    for (csv, rows) in tension_command(&args.runs.runs, out, &options)
+        .with_context(|| format!("tension tests into {}", out.display()))?
+    {
+        println!("{}: {} states", csv.display(), rows.len());
+        for r in rows {
+            let f = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{x:.5}"));
+            println!(
+                "  state {:>3} P_c* = {:.4}: Phi = {:.4}, z = {:.3}, P_T* stepwise dynamic {}, static {}, smooth {} (strain {}), LP {}, Rumpf {:.4}",
+                r.index,
+                r.p_c,
+                r.solid_fraction,
+                r.z,
+                f(r.pt_stepwise_dynamic),
+                f(r.pt_stepwise_static),
+                f(r.pt_smooth),
+                r.peak_strain.map_or("-".to_string(), |x| format!("{x:.2e}")),
+                f(r.pt_lp),
+                r.rumpf
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Draw the tension figure of several finished `tension` outputs together (e.g. with and without
+/// rolling resistance): reads DIR/tension.csv of each, writes OUT.svg and OUT.png.
+#[derive(clap::Args)]
+#[command(
+    arg_help("out", "The figure's path without extension"),
+    arg_help(
+        "labels",
+        "A label per directory, in order (default: the directory names)"
+    )
+)]
+pub struct TensionFigureArgs {
+    /// Output directories of `cohpack tension` (each with its tension.csv).
+    pub dirs: Vec<PathBuf>,
+    #[command(flatten)]
+    pub output: Output,
+    #[command(flatten)]
+    pub labels: Labels,
+}
+
+/// `cohpack tension-figure`: read the tables, draw the figure and say where.
+pub fn execute_figure(args: TensionFigureArgs) -> anyhow::Result<()> {
+    let out = &args.output.out;
+    let mut runs = Vec::new();
+    for (k, dir) in args.dirs.iter().enumerate() {
+        let rows = read_tension_csv(&dir.join("tension.csv"))?;
+        let label = args.labels.labels.get(k).cloned().unwrap_or_else(|| {
+            dir.file_name()
+                .map_or(format!("run {k}"), |n| n.to_string_lossy().to_string())
+        });
+        runs.push((label, rows));
+    }
+    tension_figure(out, &runs)?;
+    println!(
+        "{} and .png: {} runs",
+        out.with_extension("svg").display(),
+        runs.len()
+    );
+    Ok(())
+}
 
 /// Columns of `tension.csv`.
 pub const TENSION_COLUMNS: [&str; 9] = [
@@ -186,7 +367,6 @@ pub fn tension_run(
     let start = Instant::now();
     let record = RunRecord::load(run_dir)?;
     let config = &record.config;
-    let law = config.law.params();
     let unload_to = options
         .unload_to
         .unwrap_or(config.protocol.assembly_pressure);
@@ -197,10 +377,40 @@ pub fn tension_run(
             got: unload_to.to_string(),
         }));
     }
+    let states = chosen_states(&record, run_dir, options)?;
+    std::fs::create_dir_all(out).map_err(|source| RunError::Directory {
+        path: out.display().to_string(),
+        source,
+    })?;
+    let tests = StateTests {
+        config,
+        law: config.law.params(),
+        options,
+        out,
+        start,
+    };
+    let mut rows = Vec::new();
+    for &k in &states {
+        let row = record.rows.iter().find(|r| r.index == k).expect("checked");
+        let packing = load_state(run_dir, k)?;
+        rows.push(tests.test(row, packing, unload_to)?);
+        write_table(&out.join("tension.csv"), &rows)?;
+    }
+    write_table(&out.join("tension.csv"), &rows)?;
+    Ok(rows)
+}
+
+/// The states to test (`options.states`, else [`default_states`]), refused where the run has no such
+/// state.
+fn chosen_states(
+    record: &RunRecord,
+    run_dir: &Path,
+    options: &TensionOptions,
+) -> Result<Vec<usize>, RunError> {
     let states = options
         .states
         .clone()
-        .unwrap_or_else(|| default_states(&record));
+        .unwrap_or_else(|| default_states(record));
     for &k in &states {
         if !record.rows.iter().any(|r| r.index == k) {
             return Err(RunError::Input {
@@ -212,120 +422,135 @@ pub fn tension_run(
             });
         }
     }
-    std::fs::create_dir_all(out).map_err(|source| RunError::Directory {
-        path: out.display().to_string(),
-        source,
-    })?;
-    let progress = options.progress;
-    let mut rows = Vec::new();
-    for &k in &states {
-        let row = record.rows.iter().find(|r| r.index == k).expect("checked");
-        let p_c = row.p_star;
-        let mut packing: Packing = load_state(run_dir, k)?;
+    Ok(states)
+}
+
+/// What the tests of every state of one run share: the run's config, the options, the output
+/// directory and the clock of the progress lines.
+struct StateTests<'a> {
+    config: &'a Config,
+    law: LawParams,
+    options: &'a TensionOptions,
+    out: &'a Path,
+    start: Instant,
+}
+
+impl StateTests<'_> {
+    fn log(&self, text: &str) {
+        log(self.options.progress, &self.start, text);
+    }
+
+    /// Every test of the state `row` (its `packing`): unload it to `unload_to`, then the estimates,
+    /// the stepwise tests and the smooth stretch on the unloaded state.
+    fn test(
+        &self,
+        row: &StateRow,
+        mut packing: Packing,
+        unload_to: f64,
+    ) -> Result<TensionRow, RunError> {
+        let (k, p_c) = (row.index, row.p_star);
         // 1. Unload.
         if unload_to < p_c {
-            let mut eq: Box<dyn Equilibrator> = match options.unload_solver {
-                // The unloaded state is what is tested (and the static stepwise test checks the
-                // stability of each of its own states): no stability check along the way.
-                Solver::Static => Box::new(StaticEquilibrator {
-                    stability: None,
-                    ..static_equilibrator(config, config.equilibrium.max_time)
-                }),
-                _ => Box::new(dynamic_equilibrator(config, config.equilibrium.max_time)),
-            };
-            let reports = unload(
-                eq.as_mut(),
-                &mut packing,
-                p_c,
-                unload_to,
-                config.protocol.steps_per_decade,
-                &mut Silent,
-            )?;
-            let failed = reports.iter().filter(|r| !r.equilibrium).count();
-            log(
-                progress,
-                &start,
-                &format!(
-                    "state {k} (P_c* = {p_c:.4}): unloaded to P* = {unload_to:.4} in {} steps ({failed} not in equilibrium), Phi {:.4} -> {:.4}",
-                    reports.len(),
-                    row.solid_fraction,
-                    packing.solid_fraction()
-                ),
-            );
+            self.unload(row, &mut packing, unload_to)?;
         }
         packing.strain_rate = [0.0; 2];
-        snapshot::save(&out.join(format!("state-{k:03}-unloaded.json")), &packing)?;
+        snapshot::save(
+            &self.out.join(format!("state-{k:03}-unloaded.json")),
+            &packing,
+        )?;
         // 2. Estimates.
         let rumpf = rumpf_estimate(&packing);
-        let pt_lp = if options.lp {
-            match limit_load(&packing, &law, LimitLoad::IsotropicTension) {
-                Ok(r) => r.load_factor,
-                Err(e) => {
-                    log(progress, &start, &format!("state {k}: limit load: {e}"));
-                    None
-                }
-            }
+        let pt_lp = self.limit_tension(k, &packing);
+        self.log(&format!(
+            "state {k} (P_c* = {p_c:.4}): Rumpf {rumpf:.4}, LP {}",
+            pt_lp.map_or("-".into(), |x| format!("{x:.5}"))
+        ));
+        let (pt_stepwise_dynamic, pt_stepwise_static) = self.stepwise(k, &packing, rumpf)?;
+        let smooth = if self.options.smooth {
+            Some(self.smooth(k, &packing)?)
         } else {
             None
         };
-        log(
-            progress,
-            &start,
-            &format!(
-                "state {k} (P_c* = {p_c:.4}): Rumpf {rumpf:.4}, LP {}",
-                pt_lp.map_or("-".into(), |x| format!("{x:.5}"))
-            ),
-        );
+        Ok(TensionRow {
+            index: k,
+            p_c,
+            solid_fraction: packing.solid_fraction(),
+            z: packing.coordination(),
+            pt_stepwise_dynamic,
+            pt_stepwise_static,
+            pt_smooth: smooth.as_ref().map(|r| r.peak_tension),
+            pt_lp,
+            rumpf,
+            peak_strain: smooth.as_ref().map(|r| r.peak_strain),
+        })
+    }
+
+    /// Unload the state `row` (`packing`) from its `P_c*` to `unload_to` with the run's steps per
+    /// decade.
+    fn unload(
+        &self,
+        row: &StateRow,
+        packing: &mut Packing,
+        unload_to: f64,
+    ) -> Result<(), RunError> {
+        let (config, k, p_c) = (self.config, row.index, row.p_star);
+        let mut eq: Box<dyn Equilibrator> = match self.options.unload_solver {
+            // The unloaded state is what is tested (and the static stepwise test checks the
+            // stability of each of its own states): no stability check along the way.
+            Solver::Static => Box::new(StaticEquilibrator {
+                stability: None,
+                ..static_equilibrator(config, config.equilibrium.max_time)
+            }),
+            _ => Box::new(dynamic_equilibrator(config, config.equilibrium.max_time)),
+        };
+        let reports = unload(
+            eq.as_mut(),
+            packing,
+            p_c,
+            unload_to,
+            config.protocol.steps_per_decade,
+            &mut Silent,
+        )?;
+        let failed = reports.iter().filter(|r| !r.equilibrium).count();
+        self.log(&format!(
+            "state {k} (P_c* = {p_c:.4}): unloaded to P* = {unload_to:.4} in {} steps ({failed} not in equilibrium), Phi {:.4} -> {:.4}",
+            reports.len(),
+            row.solid_fraction,
+            packing.solid_fraction()
+        ));
+        Ok(())
+    }
+
+    /// The limit load of the frozen network in isotropic tension (`None` when switched off or
+    /// failed, with a progress line saying why).
+    fn limit_tension(&self, k: usize, packing: &Packing) -> Option<f64> {
+        if !self.options.lp {
+            return None;
+        }
+        match limit_load(packing, &self.law, LimitLoad::IsotropicTension) {
+            Ok(r) => r.load_factor,
+            Err(e) => {
+                self.log(&format!("state {k}: limit load: {e}"));
+                None
+            }
+        }
+    }
+
+    /// The stepwise tests of state `k` (unloaded: `packing`) with the dynamic and the static
+    /// equilibrator, those switched on, starting at `first_fraction` of the Rumpf estimate; every
+    /// step into `state-NNN-stepwise.csv`. Returns the two strengths.
+    fn stepwise(
+        &self,
+        k: usize,
+        packing: &Packing,
+        rumpf: f64,
+    ) -> Result<(Option<f64>, Option<f64>), RunError> {
+        let (config, options) = (self.config, self.options);
         let mut step_rows = Vec::new();
         let stepwise = StepwiseParams {
             first: options.first_fraction * rumpf,
             ..options.stepwise
         };
-        let stability_check = StabilityCheck {
-            tolerance: config.equilibrium.stability_tolerance,
-            modes: config.equilibrium.stability_modes,
-        };
-        let check = move |p: &Packing, load: crate::model::Load| {
-            summary(&stability_check.run(&law, p, load))
-        };
-        let mut run_stepwise =
-            |name: &str, eq: &mut dyn Equilibrator, params: &StepwiseParams| -> StepwiseResult {
-                let t0 = Instant::now();
-                let mut on_step =
-                    |s: &TensionStep| {
-                        log(
-                            progress,
-                            &start,
-                            &format!(
-                            "state {k} stepwise {name}: t = {:.5} {}: {} (strain {:.2e}, {:.1} T0)",
-                            s.tension,
-                            if s.bisection { "(bisection)" } else { "" },
-                            s.loss.as_ref().map_or("sustained".into(), |l| l.to_string()),
-                            s.strain,
-                            s.simulated_time
-                        ),
-                        )
-                    };
-                let check: Option<&crate::protocol::tensile_test::StabilityCheckFn> =
-                    if params.require_stable {
-                        Some(&check)
-                    } else {
-                        None
-                    };
-                let r = stepwise_tension(eq, check, &packing, params, &mut Silent, &mut on_step);
-                step_rows.extend(r.steps.iter().map(|s| step_cells(name, s)));
-                log(
-                    progress,
-                    &start,
-                    &format!(
-                        "state {k} stepwise {name}: P_T* = {:.5} (lost at {}), {:.1} s",
-                        r.strength,
-                        r.lost_at.map_or("-".into(), |x| format!("{x:.5}")),
-                        t0.elapsed().as_secs_f64()
-                    ),
-                );
-                r
-            };
         let pt_stepwise_dynamic = options.stepwise_dynamic.then(|| {
             let mut eq = GuardedDynamic {
                 inner: dynamic_equilibrator(config, options.dynamic_budget),
@@ -335,7 +560,8 @@ pub fn tension_run(
                 require_stable: false,
                 ..stepwise
             };
-            run_stepwise("dynamic", &mut eq, &params).strength
+            self.stepwise_with(k, "dynamic", &mut eq, &params, packing, &mut step_rows)
+                .strength
         });
         let pt_stepwise_static = options.stepwise_static.then(|| {
             let mut eq = static_equilibrator(config, options.static_budget);
@@ -343,11 +569,12 @@ pub fn tension_run(
                 require_stable: true,
                 ..stepwise
             };
-            run_stepwise("static", &mut eq, &params).strength
+            self.stepwise_with(k, "static", &mut eq, &params, packing, &mut step_rows)
+                .strength
         });
         if !step_rows.is_empty() {
             write_csv(
-                &out.join(format!("state-{k:03}-stepwise.csv")),
+                &self.out.join(format!("state-{k:03}-stepwise.csv")),
                 &[
                     "method",
                     "tension",
@@ -361,67 +588,98 @@ pub fn tension_run(
                 &step_rows,
             )?;
         }
-        let smooth: Option<SmoothResult> = if options.smooth {
-            let t0 = Instant::now();
-            let r = smooth_tension(
-                law,
-                config.dynamics,
-                &packing,
-                &options.smooth_params,
-                &mut Silent,
-            )?;
-            let curve: Vec<Vec<String>> = r
-                .curve
-                .iter()
-                .map(|p| {
-                    vec![
-                        format!("{:.6e}", p.strain),
-                        format!("{:.4}", p.time),
-                        format!("{:.6e}", p.pressure),
-                    ]
-                })
-                .collect();
-            write_csv(
-                &out.join(format!("state-{k:03}-smooth.csv")),
-                &["strain", "time", "pressure"],
-                &curve,
-            )?;
-            log(
-                progress,
-                &start,
-                &format!(
-                    "state {k} smooth (rate {:.1e}/T0): peak {:.5} at strain {:.3e}{}, {:.1} s",
-                    options.smooth_params.rate,
-                    r.peak_tension,
-                    r.peak_strain,
-                    if r.fell {
-                        ""
-                    } else {
-                        " (stopped at max strain before the stress fell)"
-                    },
-                    t0.elapsed().as_secs_f64()
-                ),
-            );
-            Some(r)
+        Ok((pt_stepwise_dynamic, pt_stepwise_static))
+    }
+
+    /// One stepwise test of state `k` (unloaded: `packing`) with `eq` (named `name` in the table and
+    /// the progress lines), its steps added to `step_rows`.
+    fn stepwise_with(
+        &self,
+        k: usize,
+        name: &str,
+        eq: &mut dyn Equilibrator,
+        params: &StepwiseParams,
+        packing: &Packing,
+        step_rows: &mut Vec<Vec<String>>,
+    ) -> StepwiseResult {
+        let t0 = Instant::now();
+        let mut on_step = |s: &TensionStep| {
+            self.log(&format!(
+                "state {k} stepwise {name}: t = {:.5} {}: {} (strain {:.2e}, {:.1} T0)",
+                s.tension,
+                if s.bisection { "(bisection)" } else { "" },
+                s.loss
+                    .as_ref()
+                    .map_or("sustained".into(), |l| l.to_string()),
+                s.strain,
+                s.simulated_time
+            ))
+        };
+        let law = self.law;
+        let stability_check = StabilityCheck {
+            tolerance: self.config.equilibrium.stability_tolerance,
+            modes: self.config.equilibrium.stability_modes,
+        };
+        let check = move |p: &Packing, load: crate::model::Load| {
+            summary(&stability_check.run(&law, p, load))
+        };
+        let check: Option<&StabilityCheckFn> = if params.require_stable {
+            Some(&check)
         } else {
             None
         };
-        rows.push(TensionRow {
-            index: k,
-            p_c,
-            solid_fraction: packing.solid_fraction(),
-            z: packing.coordination(),
-            pt_stepwise_dynamic,
-            pt_stepwise_static,
-            pt_smooth: smooth.as_ref().map(|r| r.peak_tension),
-            pt_lp,
-            rumpf,
-            peak_strain: smooth.as_ref().map(|r| r.peak_strain),
-        });
-        write_table(&out.join("tension.csv"), &rows)?;
+        let r = stepwise_tension(eq, check, packing, params, &mut Silent, &mut on_step);
+        step_rows.extend(r.steps.iter().map(|s| step_cells(name, s)));
+        self.log(&format!(
+            "state {k} stepwise {name}: P_T* = {:.5} (lost at {}), {:.1} s",
+            r.strength,
+            r.lost_at.map_or("-".into(), |x| format!("{x:.5}")),
+            t0.elapsed().as_secs_f64()
+        ));
+        r
     }
-    write_table(&out.join("tension.csv"), &rows)?;
-    Ok(rows)
+
+    /// The smooth stretch of state `k` (unloaded: `packing`), its curve into `state-NNN-smooth.csv`.
+    fn smooth(&self, k: usize, packing: &Packing) -> Result<SmoothResult, RunError> {
+        let options = self.options;
+        let t0 = Instant::now();
+        let r = smooth_tension(
+            self.law,
+            self.config.dynamics,
+            packing,
+            &options.smooth_params,
+            &mut Silent,
+        )?;
+        let curve: Vec<Vec<String>> = r
+            .curve
+            .iter()
+            .map(|p| {
+                vec![
+                    format!("{:.6e}", p.strain),
+                    format!("{:.4}", p.time),
+                    format!("{:.6e}", p.pressure),
+                ]
+            })
+            .collect();
+        write_csv(
+            &self.out.join(format!("state-{k:03}-smooth.csv")),
+            &["strain", "time", "pressure"],
+            &curve,
+        )?;
+        self.log(&format!(
+            "state {k} smooth (rate {:.1e}/T0): peak {:.5} at strain {:.3e}{}, {:.1} s",
+            options.smooth_params.rate,
+            r.peak_tension,
+            r.peak_strain,
+            if r.fell {
+                ""
+            } else {
+                " (stopped at max strain before the stress fell)"
+            },
+            t0.elapsed().as_secs_f64()
+        ));
+        Ok(r)
+    }
 }
 
 fn write_table(path: &Path, rows: &[TensionRow]) -> Result<(), RunError> {

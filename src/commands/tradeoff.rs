@@ -1,6 +1,6 @@
-//! Run time against error: what each equilibrator pays for the precision of the
-//! consolidation curve `Phi(P*)` (MODEL.md section 7.4), and how each one drives the residual of one
-//! pressure step down (MODEL.md section 5).
+//! The `tradeoff` command, run time against error: what each equilibrator pays for the precision of the
+//! consolidation curve `Phi(P*)` (docs/MODEL.md section 7.4), and how each one drives the residual of one
+//! pressure step down (docs/MODEL.md section 5).
 //!
 //! 1. Curves. From one assembled state (`DIR/assembly`, as in [`crate::commands::crossval`]), the consolidation
 //!    ramp is run with every [`Variant`] (dynamic ramp at several strain-rate caps and tolerances, static
@@ -24,6 +24,7 @@
 
 use crate::commands::crossval::{assembled_start, consolidation_plan};
 use crate::commands::run::{equilibrator, run_plan, RunOptions};
+use crate::commands::{run_options, ArgHelp, ConfigSource, Output, Quiet, Resume};
 use crate::equilibrium::{Equilibrator, Monitor, Progress};
 use crate::io::config::{Config, Solver};
 use crate::io::figures::{Curve, Plot, Style};
@@ -31,8 +32,82 @@ use crate::io::rundir::{load_state, RunError, StateRow};
 use crate::io::table::write_csv;
 use crate::model::Load;
 use crate::statics::equilibrator::StaticEquilibrator;
+use anyhow::Context;
 use std::path::Path;
 use std::time::Instant;
+
+/// Run time against error: the consolidation ramp with several solvers and tolerances from one
+/// assembled state, each compared with a tightly converged static reference (DIR/tradeoff.csv), and
+/// the residual against wall time of one pressure step (DIR/step-trace.csv).
+#[derive(clap::Args)]
+#[command(arg_help("config", "A TOML config (default: the built-in quick scenario)"))]
+pub struct TradeoffArgs {
+    #[command(flatten)]
+    pub output: Output,
+    #[command(flatten)]
+    pub config: ConfigSource,
+    /// A variant SOLVER:TOLERANCE[:RATE] (repeatable; default: three strain-rate caps and two
+    /// tolerances of the dynamic ramp, three tolerances of the static solver).
+    #[arg(long = "variant", value_name = "SOLVER:TOL[:RATE]")]
+    pub variants: Vec<String>,
+    /// Tolerance of the static reference.
+    #[arg(long, default_value_t = 1e-8)]
+    pub reference_tolerance: f64,
+    /// Last pressure of the ramp (default: protocol.final_pressure).
+    #[arg(long)]
+    pub until: Option<f64>,
+    /// Trace the step from the reference state nearest this P* (0: no trace).
+    #[arg(long, default_value_t = 1.0)]
+    pub trace_from: f64,
+    /// Simulated time (T0) the dynamic ramp and FIRE spend at most on the traced step.
+    #[arg(long, default_value_t = 300.0)]
+    pub trace_budget: f64,
+    #[command(flatten)]
+    pub resume: Resume,
+    #[command(flatten)]
+    pub quiet: Quiet,
+}
+
+/// `cohpack tradeoff`: run the variants and the reference, and print a line per variant.
+pub fn execute(args: TradeoffArgs) -> anyhow::Result<()> {
+    let config = args.config.load()?;
+    let variants = if args.variants.is_empty() {
+        default_variants(&config)
+    } else {
+        args.variants
+            .iter()
+            .map(|v| Variant::parse(v, config.dynamics.max_strain_rate))
+            .collect::<Result<Vec<_>, String>>()
+            .map_err(anyhow::Error::msg)?
+    };
+    let options = TradeoffOptions {
+        variants,
+        reference_tolerance: args.reference_tolerance,
+        until: args.until,
+        trace_from: (args.trace_from > 0.0).then_some(args.trace_from),
+        trace_budget: args.trace_budget,
+    };
+    let out = &args.output.out;
+    let rows = tradeoff(
+        &config,
+        out,
+        &options,
+        &run_options(&args.resume, &args.quiet),
+    )
+    .with_context(|| format!("run-time against error into {}", out.display()))?;
+    for r in &rows {
+        println!(
+            "{:<32} wall {:>9.1} s  max |dPhi| {:.4}  rms {:.4}  ({}/{} in equilibrium)",
+            r.variant.name(),
+            r.wall_s,
+            r.max_abs_dphi,
+            r.rms_dphi,
+            r.equilibria,
+            r.states
+        );
+    }
+    Ok(())
+}
 
 /// One way of running the consolidation ramp.
 #[derive(Clone, Debug, PartialEq)]

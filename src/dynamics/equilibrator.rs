@@ -1,5 +1,5 @@
 //! The dynamic ramp as an [`Equilibrator`]: integrate with the barostat (and the global drag, once
-//! `drag_delay` has passed) until the equilibrium criterion of MODEL.md section 5 holds, checked every
+//! `drag_delay` has passed) until the equilibrium criterion of docs/MODEL.md section 5 holds, checked every
 //! `check_interval` steps.
 
 use super::{DynamicsParams, Integrator};
@@ -10,7 +10,7 @@ use crate::model::{LawParams, Load, Packing};
 pub struct DynamicEquilibrator {
     pub law: LawParams,
     pub params: DynamicsParams,
-    /// Relative tolerance of the criterion (1e-4 in MODEL.md).
+    /// Relative tolerance of the criterion (1e-4 in docs/MODEL.md).
     pub tolerance: f64,
     /// Steps between two checks of the criterion.
     pub check_interval: u64,

@@ -1,4 +1,4 @@
-//! The dynamic route to equilibrium: discrete-element time integration (MODEL.md section 6).
+//! The dynamic route to equilibrium: discrete-element time integration (docs/MODEL.md section 6).
 //!
 //! Disks follow Newton's equations for their peculiar velocities `v_i` (relative to the affine field of
 //! the deforming cell) and angular velocities, integrated with velocity Verlet (kick, drift, force, kick).
@@ -21,7 +21,7 @@
 //!   once, so what sets how quasi-static a collapse is is the strain rate against the grains' own time
 //!   scales (an inertial number), not a sound crossing time of the cell. Every step adds its
 //!   `max_k |eps_k|` to [`Integrator::strain_rate_record`].
-//! - or, for the smooth tension test (MODEL.md section 7.6, [`Integrator::run_at_strain_rate`]), an
+//! - or, for the smooth tension test (docs/MODEL.md section 7.6, [`Integrator::run_at_strain_rate`]), an
 //!   imposed strain rate: `eps_1 = eps_2 = eps_dot`, i.e. `dL_k/dt = eps_dot L_k` on both edges, with no
 //!   barostat and no cap (the caller chooses a small rate); the stress is then measured, not controlled.
 //!
@@ -35,6 +35,7 @@ use crate::equilibrium::{DynamicsError, StrainRateRecord};
 use crate::model::forces::{compute_forces_with, ForceState};
 use crate::model::law::{stiffest_frequency, LawParams};
 use crate::model::neighbors::NeighborList;
+use crate::model::params::{non_negative, positive, InvalidParameter};
 use crate::model::stress::stress_tensor;
 use crate::model::{Load, Packing, Residuals};
 use serde::{Deserialize, Serialize};
@@ -72,6 +73,19 @@ impl DynamicsParams {
     /// The cell mass `M_c` for the disks `grains`: `cell_mass` times their mean mass.
     pub fn cell_inertia(&self, grains: &crate::model::Grains) -> f64 {
         self.cell_mass * grains.mean_mass()
+    }
+}
+
+impl DynamicsParams {
+    /// Check every value (keys relative to `[dynamics]`).
+    pub fn validate(&self) -> Result<(), InvalidParameter> {
+        positive("time_step_factor", self.time_step_factor)?;
+        non_negative("drag_delay", self.drag_delay)?;
+        non_negative("drag", self.drag)?;
+        positive("cell_mass", self.cell_mass)?;
+        non_negative("cell_damping", self.cell_damping)?;
+        positive("max_strain_rate", self.max_strain_rate)?;
+        positive("skin", self.skin)
     }
 }
 

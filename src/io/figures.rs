@@ -1,4 +1,4 @@
-//! The figures of an analysis (MODEL.md section 8), each written as SVG and PNG (bundled font, see
+//! The figures of an analysis (docs/MODEL.md section 8), each written as SVG and PNG (bundled font, see
 //! [`crate::io::plot`]), atomically:
 //! - [`ForceNetwork`]: a configuration with its contact forces, like Figs. 1 and 2 of the paper: the
 //!   disks as grey outlines, each contact a segment between the two centres (minimum image, drawn at both
@@ -230,10 +230,26 @@ impl Plot<'_> {
                     .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
                     .map_err(|x| e(&x))?,
             };
+            // The legend draws each curve as the chart does: a dot, a line, or a broken line.
             if !c.label.is_empty() {
-                anno.label(c.label.clone()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], legend_style)
-                });
+                let anno = anno.label(c.label.clone());
+                match c.style {
+                    Style::Markers => {
+                        anno.legend(move |(x, y)| Circle::new((x + 10, y), 4, color.filled()));
+                    }
+                    Style::Dashed => {
+                        anno.legend(move |(x, y)| {
+                            EmptyElement::at((x, y))
+                                + PathElement::new(vec![(0, 0), (8, 0)], legend_style)
+                                + PathElement::new(vec![(12, 0), (20, 0)], legend_style)
+                        });
+                    }
+                    Style::Line | Style::LineMarkers => {
+                        anno.legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], legend_style)
+                        });
+                    }
+                }
             }
             if c.style == Style::LineMarkers {
                 chart
@@ -369,6 +385,28 @@ impl ForceNetwork<'_> {
             }
         }
         chart.draw_series(segments).map_err(|x| e(&x))?;
+        // The colour legend: one entry per kind of contact force.
+        for (label, color) in [
+            ("compressive F_N (width ~ |F_N|)", red),
+            ("tensile F_N", green),
+            ("vanishing |F_N|", blue),
+        ] {
+            chart
+                .draw_series(std::iter::empty::<PathElement<(f64, f64)>>())
+                .map_err(|x| e(&x))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(3))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|x| e(&x))?;
         root.present().map_err(|x| e(&x))?;
         Ok(())
     }

@@ -1,4 +1,4 @@
-//! The periodic rectangular cell (MODEL.md section 3).
+//! The periodic rectangular cell (docs/MODEL.md section 3).
 //!
 //! Positions are kept in reduced coordinates `s` with `r = diag(L1, L2) s`; the cell's edge lengths change
 //! independently under the barostat. The branch vector of a pair is its minimum image. A general 2x2 cell

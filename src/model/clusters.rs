@@ -1,4 +1,4 @@
-//! Clusters of bonded disks (pairs with `h < D0`, MODEL.md section 7.2), by union-find.
+//! Clusters of bonded disks (pairs with `h < D0`, docs/MODEL.md section 7.2), by union-find.
 
 use super::neighbors::NeighborList;
 use super::packing::Packing;

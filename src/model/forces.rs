@@ -1,9 +1,9 @@
 //! The force loop: the law of [`super::law`] applied to every pair of a neighbour list.
 //!
 //! For each pair it computes the geometry (branch vector, gap, frame), the relative motion over the
-//! increment (`dh/dt`, `du_T`, `d(theta_j - theta_i)`, MODEL.md section 4, with the affine velocity
+//! increment (`dh/dt`, `du_T`, `d(theta_j - theta_i)`, docs/MODEL.md section 4, with the affine velocity
 //! `D l` of the deforming cell included), updates the contact history and sums the forces on the disks,
-//! the torques and the contact part of the stress, `sum F (x) l` (MODEL.md section 5).
+//! the torques and the contact part of the stress, `sum F (x) l` (docs/MODEL.md section 5).
 //!
 //! Sums run in pair order, so the result depends on the configuration only. With more than one thread
 //! and a large list ([`PARALLEL_PAIRS`]) the loop runs in two passes: the pairs in parallel chunks (each

@@ -1,4 +1,4 @@
-//! Grains: disk radii, masses and moments of inertia (MODEL.md section 2).
+//! Grains: disk radii, masses and moments of inertia (docs/MODEL.md section 2).
 //!
 //! Diameters are uniform in `[a/2, a]`; a disk of diameter `d` has mass `m (d/a)^2` and moment of inertia
 //! `m_i d^2 / 8` (a disk, not a sphere). Units: `a = m = 1`.

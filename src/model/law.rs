@@ -1,4 +1,4 @@
-//! The interaction law of one pair of disks (MODEL.md section 4).
+//! The interaction law of one pair of disks (docs/MODEL.md section 4).
 //!
 //! Sign conventions (stated once, used everywhere):
 //! - `n` points from disk `i` to disk `j`, `t = (-n_y, n_x)`;
@@ -21,9 +21,10 @@
 //! The kernels here are pure functions of plain numbers: both the dynamic ramp and the static solver call
 //! them, so the physics exists once.
 
+use crate::model::params::{check, non_negative, positive, InvalidParameter};
 use serde::{Deserialize, Serialize};
 
-/// Parameters of the interaction law, in the units of MODEL.md section 1 (`a = F0 = m = 1`).
+/// Parameters of the interaction law, in the units of docs/MODEL.md section 1 (`a = F0 = m = 1`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LawParams {
     /// Normal stiffness `K_N` (units of `F0/a`).
@@ -384,4 +385,71 @@ pub fn stiffest_frequency(p: &LawParams, grains: &crate::model::Grains) -> f64 {
         0.0
     };
     normal.max(tangential).max(rolling)
+}
+
+/// The interaction law (docs/MODEL.md section 4, Table 1); units `a = F0 = m = 1`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LawConfig {
+    /// Friction coefficient `mu`.
+    pub mu: f64,
+    /// Normal stiffness `K_N a / F0`.
+    pub k_n: f64,
+    /// `K_T / K_N`.
+    pub k_t_over_k_n: f64,
+    /// Adhesion range `D0 / a`.
+    pub d0: f64,
+    /// `K_R / (K_N a^2)`.
+    pub k_r_over_k_n_a2: f64,
+    /// Rolling-resistance length `mu_R / a` (0 switches rolling resistance off).
+    pub mu_r: f64,
+    /// Damping ratio `zeta` of the normal dashpot, `alpha_N = 2 zeta sqrt(m_ij K_N)`.
+    pub zeta: f64,
+    /// Adhesion on (`F0` attraction) or off (a cohesionless scene).
+    pub adhesion: bool,
+}
+
+impl Default for LawConfig {
+    fn default() -> Self {
+        LawConfig {
+            mu: 0.5,
+            k_n: 1e5,
+            k_t_over_k_n: 1.0,
+            d0: 1e-3,
+            k_r_over_k_n_a2: 1e-4,
+            mu_r: 0.005,
+            zeta: 0.5,
+            adhesion: true,
+        }
+    }
+}
+
+impl LawConfig {
+    pub fn params(&self) -> LawParams {
+        LawParams {
+            normal_stiffness: self.k_n,
+            tangential_stiffness: self.k_t_over_k_n * self.k_n,
+            rolling_stiffness: self.k_r_over_k_n_a2 * self.k_n,
+            friction: self.mu,
+            rolling_friction: self.mu_r,
+            adhesion_force: if self.adhesion { 1.0 } else { 0.0 },
+            adhesion_range: self.d0,
+            damping_ratio: self.zeta,
+        }
+    }
+}
+
+impl LawConfig {
+    /// Check every value (keys relative to `[law]`).
+    pub fn validate(&self) -> Result<(), InvalidParameter> {
+        non_negative("mu", self.mu)?;
+        positive("k_n", self.k_n)?;
+        positive("k_t_over_k_n", self.k_t_over_k_n)?;
+        check("d0", self.d0, "a finite number in (0, 0.5)", |x| {
+            x > 0.0 && x < 0.5
+        })?;
+        positive("k_r_over_k_n_a2", self.k_r_over_k_n_a2)?;
+        non_negative("mu_r", self.mu_r)?;
+        non_negative("zeta", self.zeta)
+    }
 }

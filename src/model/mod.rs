@@ -1,5 +1,5 @@
 //! What a packing is: cell, grains, the interaction law, the state, neighbour search, the force loop and
-//! the stress (MODEL.md sections 1 to 5).
+//! the stress (docs/MODEL.md sections 1 to 5).
 
 pub mod cell;
 pub mod clusters;
@@ -8,6 +8,7 @@ pub mod grains;
 pub mod law;
 pub mod neighbors;
 pub mod packing;
+pub mod params;
 pub mod stress;
 
 pub use cell::Cell;

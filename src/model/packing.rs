@@ -1,8 +1,8 @@
 //! A packing: the whole mechanical state of a sample, as plain serialisable data.
 //!
-//! Positions are reduced coordinates (MODEL.md section 3), velocities are peculiar velocities (relative to
+//! Positions are reduced coordinates (docs/MODEL.md section 3), velocities are peculiar velocities (relative to
 //! the affine field `dL/dt s`), the cell carries its strain rate `dL_k/dt / L_k`, and the contact list
-//! carries the history of every closed contact (MODEL.md section 4). Solvers keep their own caches
+//! carries the history of every closed contact (docs/MODEL.md section 4). Solvers keep their own caches
 //! (neighbour lists, matrices) and write the history back here when they hand the state over.
 
 use super::cell::{wrap_unit, Cell};

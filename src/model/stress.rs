@@ -1,4 +1,4 @@
-//! Stress tensor, per-disk residuals and the equilibrium test (MODEL.md section 5).
+//! Stress tensor, per-disk residuals and the equilibrium test (docs/MODEL.md section 5).
 //!
 //! `sigma = (1/A) [sum_contacts F (x) l + sum_i m_i v_i (x) v_i]` (compression positive), `P` its half
 //! trace. A state is in equilibrium when, with `F1 = max(F0, a |P_target|)`, every disk's net force is

@@ -1,4 +1,4 @@
-//! Ballistic aggregation at fixed cell until one cluster remains (MODEL.md section 7.2).
+//! Ballistic aggregation at fixed cell until one cluster remains (docs/MODEL.md section 7.2).
 //!
 //! The gas evolves with the dynamics, no drag and no barostat; every `check_interval` of simulated time
 //! the clusters of bonded disks (`h < D0`) are counted, and the stage ends when there is one. On request
@@ -15,20 +15,22 @@
 use crate::dynamics::{DynamicsParams, Integrator};
 use crate::equilibrium::{DynamicsError, Monitor, Progress};
 use crate::model::clusters::{find_clusters, Clusters};
+use crate::model::params::{check, positive, InvalidParameter};
 use crate::model::{LawParams, Load, Packing};
+use serde::{Deserialize, Serialize};
 
 /// When the clusters are counted and when the stage ends.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ClusterCheck {
     /// Simulated time between two counts (T0).
     pub interval: f64,
-    /// The stage ends once the largest cluster holds at least this fraction of the disks; 1 is MODEL.md's
+    /// The stage ends once the largest cluster holds at least this fraction of the disks; 1 is docs/MODEL.md's
     /// one cluster.
     pub largest_fraction: f64,
 }
 
 impl ClusterCheck {
-    /// Count every `interval` T0 and end with one cluster, as MODEL.md section 7.2 has it.
+    /// Count every `interval` T0 and end with one cluster, as docs/MODEL.md section 7.2 has it.
     pub fn one_cluster(interval: f64) -> Self {
         ClusterCheck {
             interval,
@@ -87,4 +89,74 @@ pub fn aggregate_chunk(
         done: check.done(&clusters, n),
         steps: it.steps,
     })
+}
+
+/// Ballistic aggregation (docs/MODEL.md section 7.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AggregationConfig {
+    /// Give up if more than one cluster remains after this simulated time (T0).
+    pub max_time: f64,
+    /// Simulated time between two cluster counts (T0).
+    pub check_interval: f64,
+    /// Simulated time between two checkpoints of the aggregating gas (T0).
+    pub checkpoint_interval: f64,
+    /// `dt omega_max` of the aggregation; unset, the dynamics' `dynamics.time_step_factor`. The gas has
+    /// few contacts per disk, far from the stability limit of a dense packing (validation/README.md,
+    /// "The aggregation's time step").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_step_factor: Option<f64>,
+    /// The stage ends once the largest cluster holds at least this fraction of the disks. 1, the default, is
+    /// docs/MODEL.md's one cluster; below 1 the last small clusters, which wander slowly in the pores of a
+    /// network that already spans the cell, are left where they are (validation/README.md, "Ending
+    /// the aggregation before the last small clusters join").
+    pub largest_cluster_fraction: f64,
+}
+
+impl AggregationConfig {
+    /// When the stage counts its clusters and when it ends.
+    pub fn cluster_check(&self) -> ClusterCheck {
+        ClusterCheck {
+            interval: self.check_interval,
+            largest_fraction: self.largest_cluster_fraction,
+        }
+    }
+
+    /// The dynamics of the aggregation: `dynamics` with this stage's time step factor.
+    pub fn dynamics(&self, dynamics: &DynamicsParams) -> DynamicsParams {
+        DynamicsParams {
+            time_step_factor: self.time_step_factor.unwrap_or(dynamics.time_step_factor),
+            ..*dynamics
+        }
+    }
+}
+
+impl Default for AggregationConfig {
+    fn default() -> Self {
+        AggregationConfig {
+            max_time: 20000.0,
+            check_interval: 1.0,
+            checkpoint_interval: 50.0,
+            time_step_factor: None,
+            largest_cluster_fraction: 1.0,
+        }
+    }
+}
+
+impl AggregationConfig {
+    /// Check every value (keys relative to `[aggregation]`).
+    pub fn validate(&self) -> Result<(), InvalidParameter> {
+        positive("max_time", self.max_time)?;
+        positive("check_interval", self.check_interval)?;
+        positive("checkpoint_interval", self.checkpoint_interval)?;
+        if let Some(factor) = self.time_step_factor {
+            positive("time_step_factor", factor)?;
+        }
+        check(
+            "largest_cluster_fraction",
+            self.largest_cluster_fraction,
+            "a number in (0, 1]",
+            |x| x > 0.0 && x <= 1.0,
+        )
+    }
 }

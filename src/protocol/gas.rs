@@ -1,4 +1,4 @@
-//! The initial granular gas (MODEL.md section 7.1).
+//! The initial granular gas (docs/MODEL.md section 7.1).
 //!
 //! `N` disks, diameters uniform in `[a/2, a]`, placed without overlap (every gap at least `D0`, so no pair
 //! starts inside the adhesion range) by random sequential addition at solid fraction `Phi_I` in a square
@@ -8,9 +8,11 @@
 //! force loop's memory access; placement went largest first). `V0 = (V0/V*) V*` with `V* = sqrt(2 F0 D0 / m)`, the relative speed at which two disks
 //! of diameter `a` escape the adhesion well. Angular velocities start at zero.
 
+use crate::model::params::{check, non_negative, InvalidParameter};
 use crate::model::{Cell, Grains, LawParams, Packing};
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
 
 /// The escape velocity `V* = sqrt(2 F0 D0 / m)` (for the adhesive scene of the law).
 pub fn escape_velocity(law: &LawParams) -> f64 {
@@ -117,4 +119,36 @@ fn place_without_overlap<R: Rng>(
         }
     }
     Ok(position)
+}
+
+/// The initial gas (docs/MODEL.md section 7.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GasConfig {
+    /// Solid fraction `Phi_I` of the gas.
+    pub solid_fraction: f64,
+    /// `V0 / V*`, the mean quadratic velocity of a disk of diameter `a` over `V* = sqrt(2 F0 D0 / m)`.
+    pub v0_over_vstar: f64,
+}
+
+impl Default for GasConfig {
+    fn default() -> Self {
+        GasConfig {
+            solid_fraction: 0.36,
+            v0_over_vstar: 1.0,
+        }
+    }
+}
+
+impl GasConfig {
+    /// Check every value (keys relative to `[gas]`).
+    pub fn validate(&self) -> Result<(), InvalidParameter> {
+        check(
+            "solid_fraction",
+            self.solid_fraction,
+            "a number in (0, 0.5]",
+            |x| x > 0.0 && x <= 0.5,
+        )?;
+        non_negative("v0_over_vstar", self.v0_over_vstar)
+    }
 }

@@ -1,4 +1,4 @@
-//! Protocols: sequences of loads applied to a packing (MODEL.md section 7).
+//! Protocols: sequences of loads applied to a packing (docs/MODEL.md section 7).
 //!
 //! Each protocol is written once against the [`crate::equilibrium::Equilibrator`] contract, which the
 //! dynamic ramp ([`crate::dynamics::DynamicEquilibrator`]) and the static solver
@@ -9,7 +9,8 @@ pub mod aggregation;
 pub mod gas;
 pub mod tensile_test;
 
-use serde::Serialize;
+use crate::model::params::{positive, InvalidParameter};
+use serde::{Deserialize, Serialize};
 
 /// Pressures of a geometric ramp: `p_k = p_start r^k`, `r = 10^(±1/steps_per_decade)`, from `p_start`
 /// towards `p_end`, keeping every `p_k` within half a step beyond `p_end` (so `0.01 -> 13.3` at 8 steps
@@ -35,13 +36,13 @@ pub fn ramp(p_start: f64, p_end: f64, steps_per_decade: f64) -> Vec<f64> {
 }
 
 /// One stage of a run's plan: a named load applied in turn.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlannedState {
     pub stage: Stage,
     pub pressure: f64,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Stage {
     Assembly,
@@ -89,4 +90,42 @@ pub fn plan(
         );
     }
     states
+}
+
+/// The loading programme (docs/MODEL.md sections 7.3 to 7.5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ProtocolConfig {
+    /// Assembly pressure `P*` (the initial state).
+    pub assembly_pressure: f64,
+    /// Last pressure of the consolidation ramp `P*`.
+    pub final_pressure: f64,
+    /// Pressure steps per decade (8: a factor `10^(1/8)` per step).
+    pub steps_per_decade: f64,
+    /// If set, unload from the last consolidated state down to this `P*`.
+    pub unload_to: Option<f64>,
+}
+
+impl Default for ProtocolConfig {
+    fn default() -> Self {
+        ProtocolConfig {
+            assembly_pressure: 0.01,
+            final_pressure: 13.3,
+            steps_per_decade: 8.0,
+            unload_to: None,
+        }
+    }
+}
+
+impl ProtocolConfig {
+    /// Check every value (keys relative to `[protocol]`).
+    pub fn validate(&self) -> Result<(), InvalidParameter> {
+        positive("assembly_pressure", self.assembly_pressure)?;
+        positive("final_pressure", self.final_pressure)?;
+        positive("steps_per_decade", self.steps_per_decade)?;
+        if let Some(u) = self.unload_to {
+            positive("unload_to", u)?;
+        }
+        Ok(())
+    }
 }

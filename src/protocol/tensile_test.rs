@@ -1,4 +1,4 @@
-//! Isotropic tension tests (MODEL.md section 7.6; stress and equilibrium of section 5): the tensile
+//! Isotropic tension tests (docs/MODEL.md section 7.6; stress and equilibrium of section 5): the tensile
 //! strength `P_T*` of a state, by two procedures.
 //!
 //! - **Stepwise** ([`stepwise_tension`]): impose growing isotropic tensions `P* = -t_k` and seek
@@ -18,7 +18,7 @@
 //!
 //! # When is equilibrium lost?
 //! A tension step is *lost* ([`Loss`]) when
-//! - the equilibrator does not meet the criterion of MODEL.md section 5 within its budget
+//! - the equilibrator does not meet the criterion of docs/MODEL.md section 5 within its budget
 //!   ([`Loss::NoEquilibrium`]; the budget is the equilibrator's `max_time`);
 //! - the cell runs away: its linear strain `max_k |ln(L_k / L_k^ref)|` from the unloaded state
 //!   exceeds `max_strain` ([`Loss::Runaway`]); with [`GuardedDynamic`] this also stops the search early;
@@ -431,7 +431,7 @@ pub fn smooth_tension(
 }
 
 /// Unload `packing` from `from` to `to` (`to < from`) with a geometric ramp of `steps_per_decade`
-/// steps per decade (MODEL.md section 7.5), each state brought to equilibrium; returns the reports.
+/// steps per decade (docs/MODEL.md section 7.5), each state brought to equilibrium; returns the reports.
 pub fn unload(
     equilibrator: &mut dyn Equilibrator,
     packing: &mut Packing,

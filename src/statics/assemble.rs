@@ -1,5 +1,5 @@
 //! The static problem: residual vector and sparse tangent stiffness of a packing under a load, for the
-//! static solver (MODEL.md sections 4 and 5).
+//! static solver (docs/MODEL.md sections 4 and 5).
 //!
 //! Degrees of freedom, measured from a reference state (the last converged one): for every disk the
 //! displacement `u_i` (in the reference cell's units) and the rotation `dtheta_i`; under an imposed

@@ -1,5 +1,5 @@
 //! The static equilibrator: damped Newton on load increments, with a relaxation as fallback, and a
-//! stability check of every state it returns (MODEL.md sections 5 and 7, by energy minimisation).
+//! stability check of every state it returns (docs/MODEL.md sections 5 and 7, by energy minimisation).
 //!
 //! Under a new load the state is first taken as the reference of an increment
 //! ([`super::assemble::StaticProblem`]: incremental friction from the last converged state) and Newton
@@ -22,8 +22,8 @@
 //! of the path. Its drag and its cell are the dynamics' by default (`relaxation_drag` unset,
 //! `relaxation_cell_mass_below` 0), and its drag waits, as the ramp's does, until the state has had
 //! `dynamics.drag_delay` of relaxation time: a collapse ends where the dissipation stops it, so the
-//! relaxation must dissipate as the ramp does (with the former creeping cell and a drag from the
-//! start, a lighter relaxation drag made the static curves denser than the ramp's by +0.015 on average
+//! relaxation must dissipate as the ramp does (with a heavy damped cell, 14 disk masses and 1/T0, and a drag from
+//! the start, a lighter relaxation drag made the static curves denser than the ramp's by +0.015 on average
 //! and +0.03 to +0.06 in regime II without rolling resistance; validation/README.md). The relaxation is most of the
 //! solver's cost (validation/tradeoff.md). A
 //! Newton run that moves a disk beyond its pair list's margin is
@@ -37,7 +37,7 @@
 
 use super::assemble::StaticProblem;
 use super::fire::{FireEquilibrator, FireParams};
-use super::newton::{relative_residual, solve_increment, NewtonParams, Outcome};
+use super::newton::{relative_residual, solve_increment, NewtonOutcome, NewtonParams};
 use super::stability::{sparse_stability, StabilityReport};
 use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
 use crate::equilibrium::{
@@ -45,6 +45,7 @@ use crate::equilibrium::{
     StabilitySummary, Verdict,
 };
 use crate::model::law::stiffest_frequency;
+use crate::model::params::{at_least_one, non_negative, positive, InvalidParameter};
 use crate::model::stress::pressure;
 use crate::model::{Grains, LawParams, Load, Packing};
 use serde::{Deserialize, Serialize};
@@ -119,12 +120,39 @@ pub struct StaticParams {
     /// relaxation). Never lighter than [`stable_cell_mass`]. Only for a packing that starts near its
     /// load ([`StaticEquilibrator::starts_near`]): the assembly of an aggregate (about stress-free under
     /// P* = 0.01) is one long collapse whose rate sets the density it ends at, and with the light cell
-    /// it ended 0.017 denser than the dynamic ramp's with the former creeping cell (validation/README.md).
+    /// it ended 0.017 denser than the dynamic ramp's with a heavy damped cell (validation/README.md).
     /// Off by default: the consolidation steps' collapses, too, end denser with it (+0.007 on average
     /// over the ramps without rolling resistance, validation/README.md).
     pub relaxation_cell_mass_below: f64,
     /// How many times an unstable equilibrium is pushed along its lowest mode and relaxed again.
     pub unstable_retries: usize,
+}
+
+impl StaticParams {
+    /// Check every value (keys relative to `[statics]`).
+    pub fn validate(&self) -> Result<(), InvalidParameter> {
+        at_least_one("newton_iterations", self.newton_iterations as f64)?;
+        for (key, value) in [
+            ("max_step", self.max_step),
+            ("margin", self.margin),
+            ("relaxation_time", self.relaxation_time),
+            ("max_relaxation_time", self.max_relaxation_time),
+            ("handoff", self.handoff),
+            (
+                "relaxation_time_step_factor",
+                self.relaxation_time_step_factor,
+            ),
+        ] {
+            positive(key, value)?;
+        }
+        if let Some(drag) = self.relaxation_drag {
+            non_negative("relaxation_drag", drag)?;
+        }
+        non_negative(
+            "relaxation_cell_mass_below",
+            self.relaxation_cell_mass_below,
+        )
+    }
 }
 
 impl Default for StaticParams {
@@ -184,7 +212,7 @@ pub struct StaticEquilibrator {
     pub fire: FireParams,
     /// The stability check of every converged state (`None`: no check, no push off saddles).
     pub stability: Option<StabilityCheck>,
-    /// Relative tolerance of the criterion (1e-4 in MODEL.md; 1e-10 for precise equilibrium).
+    /// Relative tolerance of the criterion (1e-4 in docs/MODEL.md; 1e-10 for precise equilibrium).
     pub tolerance: f64,
     /// Steps between two checks of the criterion during a relaxation.
     pub check_interval: u64,
@@ -376,7 +404,7 @@ impl Equilibrator for StaticEquilibrator {
                         clusters: None,
                     });
                     match report.outcome {
-                        Outcome::Moved { .. }
+                        NewtonOutcome::Moved { .. }
                             if report.relative_residual < before && moves < 50 =>
                         {
                             moves += 1;
@@ -387,7 +415,7 @@ impl Equilibrator for StaticEquilibrator {
                         }
                     }
                 };
-                if outcome == Outcome::Converged {
+                if outcome == NewtonOutcome::Converged {
                     let Some(check) = &self.stability else {
                         *packing = candidate;
                         break;

@@ -13,7 +13,7 @@
 //! translation, rim rotation, and the cell strain times a contact's length) is capped at
 //! `max_displacement` (well below `D0` and `|h0|`) by scaling the whole move, so the history is updated along the
 //! path exactly as in the dynamics (increments `v dt`, the same return mapping). The normal dashpot is
-//! switched off: it would only add dissipation. The stop is on the residuals of MODEL.md section 5 (forces,
+//! switched off: it would only add dissipation. The stop is on the residuals of docs/MODEL.md section 5 (forces,
 //! moments, stress; the kinetic part of the stress is not counted), never on the energy.
 
 use crate::dynamics::DynamicsParams;
@@ -21,6 +21,7 @@ use crate::equilibrium::{Equilibrator, EquilibriumReport, Monitor, Progress, Sol
 use crate::model::forces::{compute_forces, ForceState};
 use crate::model::law::stiffest_frequency;
 use crate::model::neighbors::NeighborList;
+use crate::model::params::{at_least_one, positive, InvalidParameter};
 use crate::model::stress::pressure;
 use crate::model::{LawParams, Load, Packing, Residuals};
 use serde::{Deserialize, Serialize};
@@ -41,6 +42,25 @@ pub struct FireParams {
     pub max_displacement: f64,
     /// Give up after this many iterations per state.
     pub max_iterations: u64,
+}
+
+impl FireParams {
+    /// Check every value (keys relative to `[fire]`).
+    pub fn validate(&self) -> Result<(), InvalidParameter> {
+        for (key, value) in [
+            ("dt_start", self.dt_start),
+            ("dt_max", self.dt_max),
+            ("dt_min", self.dt_min),
+            ("f_inc", self.f_inc),
+            ("f_dec", self.f_dec),
+            ("alpha_start", self.alpha_start),
+            ("f_alpha", self.f_alpha),
+            ("max_displacement", self.max_displacement),
+        ] {
+            positive(key, value)?;
+        }
+        at_least_one("max_iterations", self.max_iterations as f64)
+    }
 }
 
 impl Default for FireParams {

@@ -1,11 +1,11 @@
 //! Limit load of a frozen contact network: the largest load that contact forces within the strength of
 //! the contacts can balance, as a linear program solved with `clarabel`; and the Rumpf estimate of the
-//! isotropic tensile strength (MODEL.md sections 4, 5, 7.6 and 8).
+//! isotropic tensile strength (docs/MODEL.md sections 4, 5, 7.6 and 8).
 //!
-//! A state's tensile strength `P_T*` (MODEL.md section 7.6) is measured by a tension test. The frozen
+//! A state's tensile strength `P_T*` (docs/MODEL.md section 7.6) is measured by a tension test. The frozen
 //! network gives an estimate without dynamics: keep the geometry (branch vectors, gaps) fixed and ask for
 //! the largest load for which a set of forces exists that balances every disk and respects every
-//! contact's strength (the static approach of limit analysis, with the caps of MODEL.md section 4 as the
+//! contact's strength (the static approach of limit analysis, with the caps of docs/MODEL.md section 4 as the
 //! strength criterion). Elasticity, history and the current forces play no part.
 //!
 //! # The network
@@ -57,7 +57,7 @@
 //! rolling with dilatancy). Real Coulomb friction is not associated, and by Radenkovic's first theorem
 //! the associated limit load bounds the non-associated one from above; rearrangements and elastic
 //! softening also act before collapse. So the LP value is an upper estimate of what a tension test
-//! (MODEL.md section 7.6) measures on the same state. On the states of `benches/data/` it lies far below
+//! (docs/MODEL.md section 7.6) measures on the same state. On the states of `benches/data/` it lies far below
 //! the Rumpf estimate (0.0089 against 0.56 at `P_c* = 0.01`, 0.285 against 0.92 at `P_c* = 1`, with
 //! `mu_R/a = 0.005`).
 //!
@@ -584,12 +584,12 @@ impl LimitReport {
     }
 }
 
-/// The Rumpf estimate of the isotropic tensile strength, `P_T* = 9 z Phi / (7 pi)` (MODEL.md section 8).
+/// The Rumpf estimate of the isotropic tensile strength, `P_T* = 9 z Phi / (7 pi)` (docs/MODEL.md section 8).
 ///
 /// The half trace of the stress is `P = (1/(2A)) sum_c d_c F_N,c`. In mean field (`d` and `F_N`
 /// uncorrelated, `<d> = 2 <R>`) and with `N_c = z N / 2`, `N/A = Phi / (pi <R^2>)`:
 /// `P = z Phi <R> <F_N> / (2 pi <R^2>)`. For diameters uniform in `[a/2, a]`, `<R> = 3a/8` and
-/// `<R^2> = 7a^2/48`, so `<F_N> = 7 pi a P / (9 z Phi)` (MODEL.md section 5). Every contact pulling at
+/// `<R^2> = 7a^2/48`, so `<F_N> = 7 pi a P / (9 z Phi)` (docs/MODEL.md section 5). Every contact pulling at
 /// its strength, `<F_N> = -F0`, gives `P = -9 z Phi F0 / (7 pi a)`: a tension `9 z Phi F0 / (7 pi a)`,
 /// reported positive. `z` counts the closed contacts over all disks (rattlers included), as `N` and
 /// `Phi` do.
@@ -662,14 +662,99 @@ impl LimitProgram {
         fixed: SymmetricStress,
         increment: SymmetricStress,
     ) -> Self {
-        let n = network.disks;
-        let tangential = law.friction > 0.0;
-        let rolling = law.has_rolling();
-        let (mu, mu_r, f0) = (law.friction, law.rolling_friction, law.adhesion_force);
+        let caps = Caps::of(law);
+        let rows = BalanceRows::of(network, caps.tangential || caps.rolling);
+        let stress_row = rows.count;
+        let equalities = rows.count + 3;
+        let inequalities: usize = network.pairs.iter().map(|p| caps.rows_of(p.kind)).sum();
+        let mut b = vec![0.0; equalities + inequalities];
+        for (k, fix) in fixed.iter().enumerate() {
+            b[stress_row + k] = network.area * fix;
+        }
 
-        // Which balance rows to write: union-find over the pairs for the connected parts; a disk with
-        // a pair has force rows unless it is the root (lowest index) of its part; a moment row needs
-        // a tangential or rolling unknown.
+        let unknowns_per_contact = 1 + caps.tangential as usize + caps.rolling as usize;
+        let mut matrix = ColumnMatrix::with_capacity(
+            network.pairs.len() * unknowns_per_contact + 2,
+            network.pairs.len() * 12 + 3,
+        );
+        let mut pair_columns = Vec::with_capacity(network.pairs.len());
+        let mut inequality_row = equalities;
+        for p in &network.pairs {
+            pair_columns.push(matrix.pair(p, &caps, &rows, inequality_row, &mut b));
+            inequality_row += caps.rows_of(p.kind);
+        }
+        debug_assert_eq!(inequality_row, equalities + inequalities);
+
+        // The load factor: sum d [...] - A lambda Delta = A sigma_fixed.
+        for (k, inc) in increment.iter().enumerate() {
+            matrix.push(stress_row + k, -network.area * inc);
+        }
+        matrix.end_column();
+
+        LimitProgram {
+            columns: matrix.columns,
+            equalities,
+            inequalities,
+            dropped_rows: 3 * network.disks - rows.count,
+            colptr: matrix.colptr,
+            rowval: matrix.rowval,
+            nzval: matrix.nzval,
+            b,
+            pair_columns,
+        }
+    }
+}
+
+/// Which caps the law has: Coulomb's (`mu > 0`), the rolling one, and the normal cap, which a contact
+/// gets only where it has neither of the others (it then holds by its normal force alone).
+struct Caps {
+    tangential: bool,
+    rolling: bool,
+    mu: f64,
+    mu_r: f64,
+    f0: f64,
+}
+
+impl Caps {
+    fn of(law: &LawParams) -> Self {
+        Caps {
+            tangential: law.friction > 0.0,
+            rolling: law.has_rolling(),
+            mu: law.friction,
+            mu_r: law.rolling_friction,
+            f0: law.adhesion_force,
+        }
+    }
+
+    fn normal_row_in_contact(&self) -> bool {
+        !self.tangential && !self.rolling
+    }
+
+    /// Inequality rows of one pair: `[coulomb+, coulomb-, rolling+, rolling-, normal]`, those it has.
+    fn rows_of(&self, kind: PairKind) -> usize {
+        match kind {
+            PairKind::Attractive => 1,
+            PairKind::Contact => {
+                2 * self.tangential as usize
+                    + 2 * self.rolling as usize
+                    + self.normal_row_in_contact() as usize
+            }
+        }
+    }
+}
+
+/// The balance rows written: union-find over the pairs gives the connected parts; a disk with a pair
+/// has two force rows unless it is the root (lowest index) of its part, and a moment row where it has a
+/// tangential or rolling unknown. `NONE` marks a row left out.
+struct BalanceRows {
+    force: Vec<usize>,
+    moment: Vec<usize>,
+    count: usize,
+}
+
+impl BalanceRows {
+    fn of(network: &LimitNetwork, moments: bool) -> Self {
+        let n = network.disks;
         let mut parent: Vec<usize> = (0..n).collect();
         fn root(parent: &mut [usize], mut x: usize) -> usize {
             while parent[x] != x {
@@ -684,7 +769,7 @@ impl LimitProgram {
             let (i, j) = (p.i as usize, p.j as usize);
             has_pair[i] = true;
             has_pair[j] = true;
-            if p.kind == PairKind::Contact && (tangential || rolling) {
+            if p.kind == PairKind::Contact && moments {
                 has_moment[i] = true;
                 has_moment[j] = true;
             }
@@ -693,180 +778,153 @@ impl LimitProgram {
                 parent[a.max(b)] = a.min(b);
             }
         }
-        let mut force_row = vec![NONE; n];
-        let mut moment_row = vec![NONE; n];
+        let mut force = vec![NONE; n];
+        let mut moment = vec![NONE; n];
         let mut row = 0;
         for i in 0..n {
             if has_pair[i] && (root(&mut parent, i) != i) {
-                force_row[i] = row;
+                force[i] = row;
                 row += 2;
             }
             if has_moment[i] {
-                moment_row[i] = row;
+                moment[i] = row;
                 row += 1;
             }
         }
-        let balance_rows = row;
-        let dropped_rows = 3 * n - balance_rows;
-        let stress_row = balance_rows;
-        let equalities = balance_rows + 3;
-
-        // Inequality rows, pair by pair, after the equalities.
-        let normal_row_in_contact = !tangential && !rolling;
-        let mut inequalities = 0;
-        for p in &network.pairs {
-            inequalities += match p.kind {
-                PairKind::Attractive => 1,
-                PairKind::Contact => {
-                    2 * tangential as usize + 2 * rolling as usize + normal_row_in_contact as usize
-                }
-            };
+        BalanceRows {
+            force,
+            moment,
+            count: row,
         }
-        let mut b = vec![0.0; equalities + inequalities];
-        for (k, fix) in fixed.iter().enumerate() {
-            b[stress_row + k] = network.area * fix;
-        }
+    }
+}
 
-        let unknowns_per_contact = 1 + tangential as usize + rolling as usize;
-        let capacity = network.pairs.len() * 12 + 3;
-        let mut colptr = Vec::with_capacity(network.pairs.len() * unknowns_per_contact + 2);
-        let mut rowval = Vec::with_capacity(capacity);
-        let mut nzval = Vec::with_capacity(capacity);
+/// The constraint matrix in compressed sparse columns, filled one column at a time.
+struct ColumnMatrix {
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    nzval: Vec<f64>,
+    columns: usize,
+}
+
+impl ColumnMatrix {
+    fn with_capacity(columns: usize, entries: usize) -> Self {
+        let mut colptr = Vec::with_capacity(columns);
         colptr.push(0);
-        // One entry of the current column; rows left out (NONE) and exact zeros are skipped.
-        fn push(rowval: &mut Vec<usize>, nzval: &mut Vec<f64>, r: usize, v: f64) {
-            if r != NONE && v != 0.0 {
-                rowval.push(r);
-                nzval.push(v);
-            }
-        }
-        let mut pair_columns = Vec::with_capacity(network.pairs.len());
-        let mut column = 0;
-        let mut inequality_row = equalities;
-        for p in &network.pairs {
-            let (i, j) = (p.i as usize, p.j as usize);
-            let l = p.branch;
-            let d = l[0].hypot(l[1]);
-            let nv = [l[0] / d, l[1] / d];
-            let tv = [-nv[1], nv[0]];
-            let (fi, fj) = (force_row[i], force_row[j]);
-            let plus1 = |r: usize| if r == NONE { NONE } else { r + 1 };
-            let contact = p.kind == PairKind::Contact;
-            // Rows of this pair's inequalities: [coulomb+, coulomb-, rolling+, rolling-, normal].
-            let coulomb = if contact && tangential {
-                inequality_row
-            } else {
-                NONE
-            };
-            let rolling_cap = if contact && rolling {
-                inequality_row + 2 * tangential as usize
-            } else {
-                NONE
-            };
-            let normal_cap = if !contact || normal_row_in_contact {
-                inequality_row
-            } else {
-                NONE
-            };
-            let rows_here = if contact {
-                2 * tangential as usize + 2 * rolling as usize + normal_row_in_contact as usize
-            } else {
-                1
-            };
-
-            // Normal force: F = N n on j, -N n on i.
-            let normal = column;
-            push(&mut rowval, &mut nzval, fi, -nv[0]);
-            push(&mut rowval, &mut nzval, plus1(fi), -nv[1]);
-            push(&mut rowval, &mut nzval, fj, nv[0]);
-            push(&mut rowval, &mut nzval, plus1(fj), nv[1]);
-            push(&mut rowval, &mut nzval, stress_row, d * nv[0] * nv[0]);
-            push(&mut rowval, &mut nzval, stress_row + 1, d * nv[1] * nv[1]);
-            push(&mut rowval, &mut nzval, stress_row + 2, d * nv[0] * nv[1]);
-            if coulomb != NONE {
-                push(&mut rowval, &mut nzval, coulomb, -mu);
-                push(&mut rowval, &mut nzval, coulomb + 1, -mu);
-                b[coulomb] = mu * f0;
-                b[coulomb + 1] = mu * f0;
-            }
-            if rolling_cap != NONE {
-                push(&mut rowval, &mut nzval, rolling_cap, -mu_r);
-                push(&mut rowval, &mut nzval, rolling_cap + 1, -mu_r);
-                b[rolling_cap] = mu_r * f0;
-                b[rolling_cap + 1] = mu_r * f0;
-            }
-            if normal_cap != NONE {
-                push(&mut rowval, &mut nzval, normal_cap, -1.0);
-                b[normal_cap] = p.tensile_strength;
-            }
-            column += 1;
-            colptr.push(rowval.len());
-
-            // Tangential force: F = T t on j, torque -R_i T on i and -R_j T on j.
-            let tangential_column = if coulomb != NONE {
-                let (mi, mj) = (moment_row[i], moment_row[j]);
-                push(&mut rowval, &mut nzval, fi, -tv[0]);
-                push(&mut rowval, &mut nzval, plus1(fi), -tv[1]);
-                push(&mut rowval, &mut nzval, mi, -p.radii[0]);
-                push(&mut rowval, &mut nzval, fj, tv[0]);
-                push(&mut rowval, &mut nzval, plus1(fj), tv[1]);
-                push(&mut rowval, &mut nzval, mj, -p.radii[1]);
-                // d [t n^T]: 11 = t_x n_x, 22 = t_y n_y, sym 12 = (t_x n_y + t_y n_x) / 2.
-                push(&mut rowval, &mut nzval, stress_row, d * tv[0] * nv[0]);
-                push(&mut rowval, &mut nzval, stress_row + 1, d * tv[1] * nv[1]);
-                push(
-                    &mut rowval,
-                    &mut nzval,
-                    stress_row + 2,
-                    0.5 * d * (tv[0] * nv[1] + tv[1] * nv[0]),
-                );
-                push(&mut rowval, &mut nzval, coulomb, 1.0);
-                push(&mut rowval, &mut nzval, coulomb + 1, -1.0);
-                column += 1;
-                colptr.push(rowval.len());
-                Some(column - 1)
-            } else {
-                None
-            };
-
-            // Rolling moment: +Gamma on j, -Gamma on i.
-            let rolling_column = if rolling_cap != NONE {
-                push(&mut rowval, &mut nzval, moment_row[i], -1.0);
-                push(&mut rowval, &mut nzval, moment_row[j], 1.0);
-                push(&mut rowval, &mut nzval, rolling_cap, 1.0);
-                push(&mut rowval, &mut nzval, rolling_cap + 1, -1.0);
-                column += 1;
-                colptr.push(rowval.len());
-                Some(column - 1)
-            } else {
-                None
-            };
-            pair_columns.push(PairColumns {
-                normal,
-                tangential: tangential_column,
-                rolling: rolling_column,
-            });
-            inequality_row += rows_here;
-        }
-        debug_assert_eq!(inequality_row, equalities + inequalities);
-
-        // The load factor: sum d [...] - A lambda Delta = A sigma_fixed.
-        for (k, inc) in increment.iter().enumerate() {
-            push(&mut rowval, &mut nzval, stress_row + k, -network.area * inc);
-        }
-        column += 1;
-        colptr.push(rowval.len());
-
-        LimitProgram {
-            columns: column,
-            equalities,
-            inequalities,
-            dropped_rows,
+        ColumnMatrix {
             colptr,
-            rowval,
-            nzval,
-            b,
-            pair_columns,
+            rowval: Vec::with_capacity(entries),
+            nzval: Vec::with_capacity(entries),
+            columns: 0,
+        }
+    }
+
+    /// One entry of the current column; rows left out (`NONE`) and exact zeros are skipped.
+    fn push(&mut self, r: usize, v: f64) {
+        if r != NONE && v != 0.0 {
+            self.rowval.push(r);
+            self.nzval.push(v);
+        }
+    }
+
+    /// Close the current column; its index.
+    fn end_column(&mut self) -> usize {
+        self.columns += 1;
+        self.colptr.push(self.rowval.len());
+        self.columns - 1
+    }
+
+    /// The columns of one pair (normal force, then its tangential force and rolling moment where the
+    /// law has them), its inequality rows starting at `first_row`, their right-hand sides into `b`.
+    fn pair(
+        &mut self,
+        p: &NetworkPair,
+        caps: &Caps,
+        rows: &BalanceRows,
+        first_row: usize,
+        b: &mut [f64],
+    ) -> PairColumns {
+        let (i, j) = (p.i as usize, p.j as usize);
+        let l = p.branch;
+        let d = l[0].hypot(l[1]);
+        let nv = [l[0] / d, l[1] / d];
+        let tv = [-nv[1], nv[0]];
+        let (fi, fj) = (rows.force[i], rows.force[j]);
+        let plus1 = |r: usize| if r == NONE { NONE } else { r + 1 };
+        let contact = p.kind == PairKind::Contact;
+        let coulomb = if contact && caps.tangential {
+            first_row
+        } else {
+            NONE
+        };
+        let rolling_cap = if contact && caps.rolling {
+            first_row + 2 * caps.tangential as usize
+        } else {
+            NONE
+        };
+        let normal_cap = if !contact || caps.normal_row_in_contact() {
+            first_row
+        } else {
+            NONE
+        };
+
+        // Normal force: F = N n on j, -N n on i.
+        self.push(fi, -nv[0]);
+        self.push(plus1(fi), -nv[1]);
+        self.push(fj, nv[0]);
+        self.push(plus1(fj), nv[1]);
+        let stress_row = rows.count;
+        self.push(stress_row, d * nv[0] * nv[0]);
+        self.push(stress_row + 1, d * nv[1] * nv[1]);
+        self.push(stress_row + 2, d * nv[0] * nv[1]);
+        if coulomb != NONE {
+            self.push(coulomb, -caps.mu);
+            self.push(coulomb + 1, -caps.mu);
+            b[coulomb] = caps.mu * caps.f0;
+            b[coulomb + 1] = caps.mu * caps.f0;
+        }
+        if rolling_cap != NONE {
+            self.push(rolling_cap, -caps.mu_r);
+            self.push(rolling_cap + 1, -caps.mu_r);
+            b[rolling_cap] = caps.mu_r * caps.f0;
+            b[rolling_cap + 1] = caps.mu_r * caps.f0;
+        }
+        if normal_cap != NONE {
+            self.push(normal_cap, -1.0);
+            b[normal_cap] = p.tensile_strength;
+        }
+        let normal = self.end_column();
+
+        // Tangential force: F = T t on j, torque -R_i T on i and -R_j T on j.
+        let tangential = (coulomb != NONE).then(|| {
+            let (mi, mj) = (rows.moment[i], rows.moment[j]);
+            self.push(fi, -tv[0]);
+            self.push(plus1(fi), -tv[1]);
+            self.push(mi, -p.radii[0]);
+            self.push(fj, tv[0]);
+            self.push(plus1(fj), tv[1]);
+            self.push(mj, -p.radii[1]);
+            // d [t n^T]: 11 = t_x n_x, 22 = t_y n_y, sym 12 = (t_x n_y + t_y n_x) / 2.
+            self.push(stress_row, d * tv[0] * nv[0]);
+            self.push(stress_row + 1, d * tv[1] * nv[1]);
+            self.push(stress_row + 2, 0.5 * d * (tv[0] * nv[1] + tv[1] * nv[0]));
+            self.push(coulomb, 1.0);
+            self.push(coulomb + 1, -1.0);
+            self.end_column()
+        });
+
+        // Rolling moment: +Gamma on j, -Gamma on i.
+        let rolling = (rolling_cap != NONE).then(|| {
+            self.push(rows.moment[i], -1.0);
+            self.push(rows.moment[j], 1.0);
+            self.push(rolling_cap, 1.0);
+            self.push(rolling_cap + 1, -1.0);
+            self.end_column()
+        });
+        PairColumns {
+            normal,
+            tangential,
+            rolling,
         }
     }
 }

@@ -18,7 +18,7 @@
 //! would make dense: measured 5x slower at N = 400) and eliminated by a bordered solve, the 2 x 2 Schur
 //! complement `K_cc - K_cd A^-1 K_dc` with `A` the disks' block.
 //!
-//! Every ending is named: converged (the criterion of MODEL.md section 5 on `R`), stalled (no step
+//! Every ending is named: converged (the criterion of docs/MODEL.md section 5 on `R`), stalled (no step
 //! decreases the merit, or the iteration budget is spent), moved (a disk went beyond the margin of the
 //! increment's pair list: the caller re-references and goes on), diverged (a non-finite value or a
 //! failed factorisation). The last good `q` is kept. Contacts are created and opened between
@@ -63,7 +63,7 @@ impl Default for NewtonParams {
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
-pub enum Outcome {
+pub enum NewtonOutcome {
     Converged,
     /// No step decreases the residual, or the iteration budget is spent.
     Stalled {
@@ -79,20 +79,20 @@ pub enum Outcome {
     },
 }
 
-impl std::fmt::Display for Outcome {
+impl std::fmt::Display for NewtonOutcome {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Outcome::Converged => write!(f, "converged"),
-            Outcome::Stalled { reason } => write!(f, "stalled: {reason}"),
-            Outcome::Moved { reason } => write!(f, "moved: {reason}"),
-            Outcome::Diverged { reason } => write!(f, "diverged: {reason}"),
+            NewtonOutcome::Converged => write!(f, "converged"),
+            NewtonOutcome::Stalled { reason } => write!(f, "stalled: {reason}"),
+            NewtonOutcome::Moved { reason } => write!(f, "moved: {reason}"),
+            NewtonOutcome::Diverged { reason } => write!(f, "diverged: {reason}"),
         }
     }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct NewtonReport {
-    pub outcome: Outcome,
+    pub outcome: NewtonOutcome,
     pub iterations: usize,
     pub factorisations: usize,
     /// Largest residual relative to `F1` at the last good point.
@@ -329,7 +329,7 @@ pub fn solve_increment(
     };
     let diverged = |reason: String, iterations, factorisations, relative| {
         report(
-            Outcome::Diverged { reason },
+            NewtonOutcome::Diverged { reason },
             iterations,
             factorisations,
             relative,
@@ -348,7 +348,12 @@ pub fn solve_increment(
         if relative < tolerance {
             return (
                 q,
-                report(Outcome::Converged, iteration, factorisations, relative),
+                report(
+                    NewtonOutcome::Converged,
+                    iteration,
+                    factorisations,
+                    relative,
+                ),
             );
         }
         // Marquardt's scaling: the damping of each degree of freedom is its own diagonal stiffness, so
@@ -414,7 +419,7 @@ pub fn solve_increment(
                 return (
                     q,
                     report(
-                        Outcome::Stalled { reason },
+                        NewtonOutcome::Stalled { reason },
                         iteration,
                         factorisations,
                         relative,
@@ -430,7 +435,7 @@ pub fn solve_increment(
             return (
                 q,
                 report(
-                    Outcome::Moved { reason },
+                    NewtonOutcome::Moved { reason },
                     iteration + 1,
                     factorisations,
                     relative,
@@ -442,7 +447,7 @@ pub fn solve_increment(
         return (
             q,
             report(
-                Outcome::Converged,
+                NewtonOutcome::Converged,
                 params.max_iterations,
                 factorisations,
                 relative,
@@ -453,7 +458,7 @@ pub fn solve_increment(
     (
         q,
         report(
-            Outcome::Stalled { reason },
+            NewtonOutcome::Stalled { reason },
             params.max_iterations,
             factorisations,
             relative,

@@ -2,7 +2,7 @@
 # The peers, side by side: LAMMPS and cohpack on the same 2D scene, on this machine, in one run, each on
 # one core (serial `lmp`, OMP_NUM_THREADS=1, RAYON_NUM_THREADS=1).
 #
-# The scene (src/peers.rs): benches/data/rr-p1.json.gz (N = 1400, P* = 1, mu_R = 0.005 a) tiled
+# The scene (src/commands/peers.rs): benches/data/rr-p1.json.gz (N = 1400, P* = 1, mu_R = 0.005 a) tiled
 # TILES x TILES (default 2: N = 5600), fixed periodic cell, at rest, no contact history, no adhesion
 # (LAMMPS' granular styles lack the linear adhesion of MODEL.md), no drag; linear normal spring, Tsuji
 # normal dashpot equal to cohpack's, linear history friction, SDS rolling resistance, disk masses and
