@@ -30,14 +30,16 @@ base() { # SETTING K: gas, aggregation and the former barostat's assembly
     --set dynamics.drag=0.2 --set dynamics.max_strain_rate=0.05 > "$study/base/$s-$k.log" 2>&1
 }
 
-variant() { # SETTING K NAME --set ...: one assembly from the base aggregate, a light undamped cell
+variant() { # SETTING K NAME --set ...: one assembly from the base aggregate, a light undamped cell, the
+  # drag (if any) from the start unless the variant sets dynamics.drag_delay
   local s=$1 k=$2 name=$3; shift 3
   local out=$study/map/$s-$name
   [ -f "$out/sample-$k/states.csv" ] && return 0
   rm -rf "$out/sample-$k"
   RAYON_NUM_THREADS=1 "$bin" run "$root/configs/paper-fig3-$s.toml" --sample "$k" --out "$out" -q \
     --from-aggregate "$study/base/$s/sample-$k/aggregated.json" --set protocol.final_pressure=0.01 \
-    --set dynamics.cell_mass=1 --set dynamics.cell_damping=0 "$@" > "$study/map/$s-$name-$k.log" 2>&1
+    --set dynamics.cell_mass=1 --set dynamics.cell_damping=0 --set dynamics.drag_delay=0 "$@" \
+    > "$study/map/$s-$name-$k.log" 2>&1
 }
 export -f base variant
 mkdir -p "$study/base" "$study/map"
@@ -68,4 +70,12 @@ for k in 0 1 2 3 4; do for s in norr rr; do echo "base $s $k"; done; done |
   for k in 0 1; do
     echo "variant norr $k r1e-4 --set dynamics.drag=0.05 --set dynamics.max_strain_rate=0.0001"
   done
+  # The defaults (drag 0.05 after 200 T0, cap 1e-3), at 3e-3, and the defaults with zeta = 0.98.
+  for k in 0 1 2; do for s in norr rr; do
+    echo "variant $s $k r1e-3-q200 --set dynamics.drag=0.05 --set dynamics.drag_delay=200 --set dynamics.max_strain_rate=0.001"
+    echo "variant $s $k r3e-3-q200 --set dynamics.drag=0.05 --set dynamics.drag_delay=200 --set dynamics.max_strain_rate=0.003"
+  done; done
+  for k in 0 1; do for s in norr rr; do
+    echo "variant $s $k r1e-3-q200-z0.98 --set dynamics.drag=0.05 --set dynamics.drag_delay=200 --set dynamics.max_strain_rate=0.001 --set law.zeta=0.98"
+  done; done
 } | xargs -P "$jobs" -L 1 bash -c '"$@"' _
