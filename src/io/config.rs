@@ -57,7 +57,8 @@ fn plain_type_names(message: &str) -> String {
 pub struct SampleConfig {
     /// Number of disks `N`.
     pub n: usize,
-    /// Number of independent samples (run one after the other; sample `k` uses RNG stream `k`).
+    /// Number of independent samples, run in parallel as the cores allow (sample `k` uses RNG stream `k`;
+    /// its files are the same bits as when it runs alone).
     pub samples: usize,
     /// Seed of the run's random numbers.
     pub seed: u64,
