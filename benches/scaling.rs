@@ -11,10 +11,14 @@
 //! - `neighbour-rebuild`: one Verlet-list rebuild, history carried over;
 //! - `stiffness-assembly`: the residual and the values of the sparse tangent stiffness;
 //! - `factorisation`: the numeric sparse LU of the disks' block of the tangent with disk 0 pinned and a
-//!   small diagonal damping, its symbolic part built once, as in `statics::newton`;
+//!   small diagonal damping, its symbolic part built once (the LU fallback of `statics::linear`);
+//! - `ldlt-factorisation`: the numeric `L D L^T` of the symmetric part of the disks' block, values
+//!   refilled from the stiffness, symbolic part reused (`statics::linear`);
+//! - `newton-setup`: the symbolic analyses of an increment (pattern, ordering, symbolic Cholesky);
 //! - `newton-iteration`: `solve_increment` limited to one iteration on the increment P* = 1 -> 1.3335
-//!   (tolerance 0, so it never stops before iterating): pair pattern, symbolic LU, factorisation, solve
-//!   and the line search's evaluations;
+//!   (tolerance 0, so it never stops before iterating): pair pattern, symbolic analysis,
+//!   factorisation, solve (GMRES on the true tangent) and the line search's evaluations;
+//!   `newton-iteration-lu` the same with the sparse LU of the true tangent;
 //! - `fire-iteration`: a FIRE 2.0 run of exactly `FIRE_ITERATIONS` iterations (tolerance 0) from the state;
 //! - `limit-lp`: the limit-load LP for isotropic tension, capped at N = 5600 (2800 = the state tiled
 //!   2x1 is added so the fit has three points);
@@ -38,6 +42,7 @@ use cohpack::model::{LawParams, Load, Packing};
 use cohpack::statics::assemble::StaticProblem;
 use cohpack::statics::fire::{FireEquilibrator, FireParams};
 use cohpack::statics::limit::{limit_load, LimitLoad};
+use cohpack::statics::linear::{LinearSolver, TangentSolver};
 use cohpack::statics::newton::{solve_increment, NewtonParams};
 use common::load;
 use criterion::{
@@ -82,6 +87,21 @@ fn bench_force(group: &mut Group, id: &str, law: LawParams, packing: &Packing) {
     group.bench_function(BenchmarkId::new(id, p.len()), |b| {
         b.iter(|| compute_forces(&law, &p, &mut list, dt, &mut out))
     });
+}
+
+/// Marquardt's damping of `statics::newton`: `lambda |K_kk|` for every unknown, floored.
+fn newton_damping(problem: &StaticProblem, stiffness: &[f64], lambda: f64) -> Vec<f64> {
+    let mut damping = vec![0.0; problem.dofs()];
+    for (p, v) in problem.pattern().iter().zip(stiffness) {
+        if p.row == p.col {
+            damping[p.row] += v;
+        }
+    }
+    let floor = 1e-12 * damping.iter().map(|d| d.abs()).fold(0.0, f64::max);
+    damping
+        .iter()
+        .map(|d| lambda * d.abs().max(floor))
+        .collect()
 }
 
 /// The disks' block of the tangent at `q = 0`, with disk 0 pinned and the diagonal damped by
@@ -194,20 +214,51 @@ fn bench_scaling(c: &mut Criterion) {
                 });
             }
         }
+        if wants("ldlt-factorisation") {
+            group.throughput(per_call("ldlt-factorisation"));
+            let q = vec![0.0; problem.dofs()];
+            let eval = problem.evaluate(&q, true);
+            let damping = newton_damping(&problem, &eval.stiffness, 1e-6);
+            let mut solver =
+                TangentSolver::new(&problem, LinearSolver::Ldlt).expect("symbolic analysis");
+            solver
+                .factorise(&eval.stiffness, &damping)
+                .expect("the tangent factorises");
+            group.bench_function(BenchmarkId::new("ldlt-factorisation", n), |b| {
+                b.iter(|| solver.factorise(&eval.stiffness, &damping))
+            });
+        }
+        if wants("newton-setup") {
+            group.throughput(per_call("newton-setup"));
+            group.bench_function(BenchmarkId::new("newton-setup", n), |b| {
+                b.iter(|| TangentSolver::new(&problem, LinearSolver::Ldlt).expect("symbolic"))
+            });
+        }
         drop(problem);
-        if wants("newton-iteration") {
-            group.throughput(per_call("newton-iteration"));
+        for (id, linear) in [
+            ("newton-iteration", LinearSolver::Ldlt),
+            ("newton-iteration-lu", LinearSolver::Lu),
+        ] {
+            if !wants(id) {
+                continue;
+            }
+            group.throughput(per_call(id));
             let step = StaticProblem::new(law, Load::Isotropic { pressure: TO }, &packing, 0.02);
             let params = NewtonParams {
                 max_iterations: 1,
+                linear,
                 ..Default::default()
             };
             let (_, report) = solve_increment(&step, 0.0, &params);
             eprintln!(
-                "newton-iteration N = {n}: {} iteration(s), {} factorisation(s), residual {:.2e} F1, {}",
-                report.iterations, report.factorisations, report.relative_residual, report.outcome
+                "{id} N = {n}: {} iteration(s), {} factorisation(s), {:?}, residual {:.2e} F1, {}",
+                report.iterations,
+                report.factorisations,
+                report.linear,
+                report.relative_residual,
+                report.outcome
             );
-            group.bench_function(BenchmarkId::new("newton-iteration", n), |b| {
+            group.bench_function(BenchmarkId::new(id, n), |b| {
                 b.iter(|| solve_increment(&step, 0.0, &params))
             });
         }

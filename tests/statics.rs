@@ -626,3 +626,123 @@ mod equilibrator {
         assert_ne!(r.stability.unwrap().verdict, Verdict::Unstable, "{r:?}");
     }
 }
+
+mod linear {
+    //! The linear solve of the Newton step: `L D L^T` of the symmetric part preconditioning GMRES
+    //! gives the step of the sparse LU of the true, unsymmetric tangent.
+    use super::*;
+    use cohpack::statics::linear::{LinearSolver, TangentSolver};
+
+    /// Marquardt's damping as Newton sets it.
+    fn damping(problem: &StaticProblem, stiffness: &[f64], lambda: f64) -> Vec<f64> {
+        let mut d = vec![0.0; problem.dofs()];
+        for (p, v) in problem.pattern().iter().zip(stiffness) {
+            if p.row == p.col {
+                d[p.row] += v;
+            }
+        }
+        let floor = 1e-12 * d.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        d.iter().map(|x| lambda * x.abs().max(floor)).collect()
+    }
+
+    /// Solve the step at a random `q` of amplitude `amplitude` (contacts slide: the tangent is not
+    /// symmetric) by both solvers; `fallback`: whether the `L D L^T` route is expected to fall back on
+    /// the LU (many contacts sliding) or to converge by GMRES (a few).
+    fn compare(law: LawParams, load: Load, seed: u64, amplitude: f64, fallback: bool) {
+        let p = aggregated(&law);
+        let problem = StaticProblem::new(law, load, &p, 0.05);
+        let n = problem.dofs();
+        let mut rng = rand_pcg::Pcg64::new(seed as u128, 5);
+        let q: Vec<f64> = (0..n)
+            .map(|_| rng.random_range(-amplitude..amplitude))
+            .collect();
+        let k = problem.stiffness(&q).to_dense();
+        let asymmetry = (0..n)
+            .flat_map(|r| (0..n).map(move |c| (r, c)))
+            .map(|(r, c)| (k[(r, c)] - k[(c, r)]).abs())
+            .fold(0.0, f64::max);
+        assert!(asymmetry > 1e-3, "no contact slides: asymmetry {asymmetry}");
+        let e = problem.evaluate(&q, true);
+        let d = damping(&problem, &e.stiffness, 1e-6);
+        let weights = vec![1.0; n];
+        let mut steps = Vec::new();
+        for kind in [LinearSolver::Ldlt, LinearSolver::Lu] {
+            let mut solver = TangentSolver::new(&problem, kind).unwrap();
+            solver.factorise(&e.stiffness, &d).unwrap();
+            let step = solver.solve(&e.residual, &weights);
+            if kind == LinearSolver::Ldlt {
+                let counts = solver.counts;
+                assert!(counts.krylov_iterations > 0, "{counts:?}");
+                assert_eq!(counts.lu_fallbacks, usize::from(fallback), "{counts:?}");
+                // The same step again: after a fallback it goes to the LU at once.
+                solver.factorise(&e.stiffness, &d).unwrap();
+                let again = solver.solve(&e.residual, &weights);
+                let krylov = solver.counts.krylov_iterations;
+                if fallback {
+                    assert_eq!(krylov, counts.krylov_iterations);
+                } else {
+                    assert_eq!(krylov, 2 * counts.krylov_iterations);
+                    assert_eq!(again, step);
+                }
+            }
+            steps.push(step);
+        }
+        // Both solve the damped system, (K + Lambda) dq = R, disk 0's translation pinned.
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let rhs: Vec<f64> = (0..n)
+            .map(|r| if r < 2 { 0.0 } else { e.residual[r] })
+            .collect();
+        for step in &steps {
+            assert_eq!((step[0], step[1]), (0.0, 0.0));
+            let misfit: Vec<f64> = (2..n)
+                .map(|r| {
+                    let kx: f64 = (2..n).map(|c| k[(r, c)] * step[c]).sum();
+                    kx + d[r] * step[r] - rhs[r]
+                })
+                .collect();
+            assert!(
+                norm(&misfit) <= 1e-8 * norm(&rhs),
+                "misfit {}",
+                norm(&misfit)
+            );
+        }
+        // The loose aggregate's tangent is nearly singular (floppy modes held by the 1e-6 damping
+        // alone, and without rolling resistance the rotations): the steps agree to what its
+        // conditioning allows.
+        let scale = steps[1].iter().map(|x| x.abs()).fold(0.0, f64::max);
+        for (a, b) in steps[0].iter().zip(&steps[1]) {
+            assert!((a - b).abs() <= 1e-4 * scale, "L D L^T + GMRES {a}, LU {b}");
+        }
+    }
+
+    #[test]
+    fn the_preconditioned_step_is_the_lu_step_under_imposed_stress() {
+        let law = LawParams::paper(0.005);
+        compare(law, Load::Isotropic { pressure: 0.3 }, 3, 1e-6, false);
+    }
+
+    #[test]
+    fn the_preconditioned_step_is_the_lu_step_at_fixed_cell() {
+        compare(LawParams::paper(0.0), Load::FixedCell, 4, 1e-6, false);
+    }
+
+    #[test]
+    fn where_many_contacts_slide_the_step_falls_back_on_the_lu() {
+        let law = LawParams::paper(0.005);
+        compare(law, Load::Isotropic { pressure: 0.3 }, 5, 3e-4, true);
+    }
+
+    #[test]
+    fn newton_builds_one_symbolic_analysis_per_increment() {
+        use cohpack::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
+        let law = LawParams::paper(0.005);
+        let p = triangular_crystal(8, 8, 1.0 - 1e-5);
+        let problem = StaticProblem::new(law, Load::Isotropic { pressure: 2.0 }, &p, 0.05);
+        let (_, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
+        assert_eq!(report.outcome, NewtonOutcome::Converged);
+        assert!(report.iterations >= 1, "{report:?}");
+        assert_eq!(report.linear.symbolic, 1, "{:?}", report.linear);
+        assert_eq!(report.linear.lu_fallbacks, 0, "{:?}", report.linear);
+        assert_eq!(report.linear.factorisations, report.iterations);
+    }
+}

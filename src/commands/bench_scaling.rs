@@ -145,15 +145,35 @@ pub const COSTS: &[Cost] = &[
     },
     Cost {
         id: "factorisation",
-        what: "numeric sparse LU of the disks' tangent block, symbolic part reused (as Newton)",
+        what: "numeric sparse LU of the disks' tangent block, symbolic part reused (the LU fallback)",
+        per_call: 1,
+        sizes: &SIZES,
+        cap: None,
+    },
+    Cost {
+        id: "ldlt-factorisation",
+        what: "numeric L D L^T of the symmetric part of the disks' block, values refilled, symbolic part reused (as Newton now)",
+        per_call: 1,
+        sizes: &SIZES,
+        cap: None,
+    },
+    Cost {
+        id: "newton-setup",
+        what: "the symbolic analyses of an increment: pattern, disk-graph AMD, symbolic Cholesky",
         per_call: 1,
         sizes: &SIZES,
         cap: None,
     },
     Cost {
         id: "newton-iteration",
-        what:
-            "one damped-Newton iteration of a fresh increment (P* 1 -> 1.33), symbolic LU included",
+        what: "one damped-Newton iteration of a fresh increment (P* 1 -> 1.33), set-up included: L D L^T + GMRES",
+        per_call: 1,
+        sizes: &SIZES,
+        cap: None,
+    },
+    Cost {
+        id: "newton-iteration-lu",
+        what: "the same iteration with the sparse LU of the true tangent (`LinearSolver::Lu`)",
         per_call: 1,
         sizes: &SIZES,
         cap: None,

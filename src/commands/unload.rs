@@ -3,6 +3,7 @@
 
 use crate::commands::run::{print_summary, resume_plan, run_plan, RunOptions, SampleSummary};
 use crate::commands::{run_options, ArgHelp, Output, Quiet, Resume, RunDir};
+use crate::equilibrium::Solver;
 use crate::io::config::ConfigError;
 use crate::io::rundir::{load_state, RunError, RunRecord};
 use crate::protocol::PlannedState;
@@ -25,6 +26,10 @@ pub struct UnloadArgs {
     /// Last pressure P* of the unloading ramp.
     #[arg(long)]
     pub to: f64,
+    /// The equilibrator of the unloading ramp (default: the run's `equilibrium.solver`): `static`
+    /// solves each elastic unloading step by Newton alone; `dynamic` or `fire`.
+    #[arg(long, value_parser = ["static", "dynamic", "fire"])]
+    pub solver: Option<String>,
     #[command(flatten)]
     pub output: Output,
     #[command(flatten)]
@@ -36,10 +41,16 @@ pub struct UnloadArgs {
 /// `cohpack unload`: run (or resume) the ramp and print its summary line.
 pub fn execute(args: UnloadArgs) -> anyhow::Result<()> {
     let (run, state, out) = (&args.run.run, args.state, &args.output.out);
+    let solver = args.solver.as_deref().map(|s| match s {
+        "static" => Solver::Static,
+        "fire" => Solver::Fire,
+        _ => Solver::Dynamic,
+    });
     let s = run_unloading(
         run,
         state,
         args.to,
+        solver,
         out,
         &run_options(&args.resume, &args.quiet),
     )
@@ -55,16 +66,25 @@ pub fn execute(args: UnloadArgs) -> anyhow::Result<()> {
 }
 
 /// Start (or resume) an unloading ramp from state `state` of the run in `run_dir`, down to `to`, into
-/// `out` (same config; `protocol.steps_per_decade` sets the step).
+/// `out` (the run's config, with `solver` as its `equilibrium.solver` if given; `protocol.steps_per_decade`
+/// sets the step). A resumed ramp keeps the config it was started with.
 pub fn run_unloading(
     run_dir: &Path,
     state: usize,
     to: f64,
+    solver: Option<Solver>,
     out: &Path,
     options: &RunOptions,
 ) -> Result<SampleSummary, RunError> {
     let record = RunRecord::load(run_dir)?;
-    let config = record.config;
+    let mut config = record.config;
+    let stored = out.join("config.toml");
+    if out.join("checkpoint.json").exists() && stored.exists() {
+        config = crate::io::config::Config::from_file(&stored, &[])?;
+    }
+    if let Some(solver) = solver {
+        config.equilibrium.solver = solver;
+    }
     if !out.join("checkpoint.json").exists() {
         let row = record.rows.get(state).ok_or_else(|| RunError::Input {
             path: run_dir.join("states.csv").display().to_string(),

@@ -3,6 +3,7 @@
 //! - [`assemble`]: the residual and the exact sparse tangent stiffness of a load increment (incremental
 //!   friction);
 //! - [`newton`]: damped Newton (Levenberg-Marquardt) on one increment;
+//! - [`linear`]: the linear solve of a Newton step (L D L^T of the symmetric part, GMRES, LU fallback);
 //! - [`fire`]: FIRE 2.0 relaxation as an equilibrator;
 //! - [`equilibrator`]: the static equilibrator, Newton with a relaxation where Newton stalls, every state
 //!   checked for stability (`--solver static`);
@@ -14,5 +15,6 @@ pub mod assemble;
 pub mod equilibrator;
 pub mod fire;
 pub mod limit;
+pub mod linear;
 pub mod newton;
 pub mod stability;

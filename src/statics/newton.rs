@@ -2,8 +2,9 @@
 //!
 //! Solves `R(q) = 0` for the residual of [`super::assemble`] by Levenberg-Marquardt-damped Newton: each
 //! iteration factorises `K + lambda diag|K|` (Marquardt's scaling: every degree of freedom damped by its
-//! own diagonal stiffness, so forces, moments and cell strains alike; sparse LU from faer, since `K` is
-//! not symmetric on the sliding branch), takes the step `dq = (K + lambda diag|K|)^-1 R`, limits its
+//! own diagonal stiffness, so forces, moments and cell strains alike; the linear solve is that of
+//! [`super::linear`], `L D L^T` of the symmetric part with GMRES for the sliding contacts' unsymmetric
+//! part, sparse LU as fallback), takes the step `dq = (K + lambda diag|K|)^-1 R`, limits its
 //! largest component to `max_step`, and backtracks on the merit `|R|^2` (a few halvings; cell rows as
 //! stresses, in the criterion's units). A full step
 //! lowers `lambda` tenfold (towards plain Newton, quadratic convergence), a cut step raises it tenfold, a
@@ -12,11 +13,10 @@
 //! its force is still checked (it is minus the sum of all the others).
 //!
 //! The sparsity pattern is that of every pair of the increment's list (within the interaction range
-//! plus a margin), fixed for the increment whatever contacts open or close, so the symbolic structure and
-//! the symbolic LU are built once per increment and only the values are refilled at each iteration.
-//! The two cell strains couple to every disk; they are kept out of the sparse factorisation (which they
-//! would make dense: measured 5x slower at N = 400) and eliminated by a bordered solve, the 2 x 2 Schur
-//! complement `K_cc - K_cd A^-1 K_dc` with `A` the disks' block.
+//! plus a margin), fixed for the increment whatever contacts open or close, so the symbolic analyses
+//! are built once per increment and only the values are refilled at each iteration. The two cell
+//! strains couple to every disk; they are kept out of the sparse factorisation (which they would make
+//! dense: measured 5x slower at N = 400) and eliminated by a bordered solve, the 2 x 2 Schur complement.
 //!
 //! Every ending is named: converged (the criterion of docs/MODEL.md section 5 on `R`), stalled (no step
 //! decreases the merit, or the iteration budget is spent), moved (a disk went beyond the margin of the
@@ -27,11 +27,8 @@
 //! relaxation when Newton stalls.
 
 use super::assemble::StaticProblem;
+use super::linear::{LinearCounts, LinearSolver, TangentSolver};
 use crate::model::law::Tangent as TangentKind;
-use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
-use faer::sparse::linalg::lu::{factorize_symbolic_lu, LuRef, NumericLu, SymbolicLu};
-use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
-use faer::{Conj, Mat, Par};
 use serde::Serialize;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -48,6 +45,8 @@ pub struct NewtonParams {
     /// springs slide but converges only linearly. The default (infinity) is the exact tangent always:
     /// with Marquardt's damping it was as fast or faster on plastic steps of the quick run (N = 400).
     pub consistent_below: f64,
+    /// The factorisation of each step ([`super::linear`]).
+    pub linear: LinearSolver,
 }
 
 impl Default for NewtonParams {
@@ -58,6 +57,7 @@ impl Default for NewtonParams {
             halvings: 4,
             regularisation: 1e-12,
             consistent_below: f64::INFINITY,
+            linear: LinearSolver::Ldlt,
         }
     }
 }
@@ -97,6 +97,8 @@ pub struct NewtonReport {
     pub factorisations: usize,
     /// Largest residual relative to `F1` at the last good point.
     pub relative_residual: f64,
+    /// The linear solves: symbolic analyses, GMRES iterations, LU fallbacks.
+    pub linear: LinearCounts,
 }
 
 /// Largest residual of the problem at `q` relative to `F1` (disk 0 included).
@@ -142,167 +144,27 @@ fn merit(problem: &StaticProblem, q: &[f64], r: &[f64]) -> f64 {
     sum
 }
 
-/// The tangent of one increment with its fixed sparsity pattern: the symbolic structure of the disks'
-/// block, the order in which the values fill it, and its symbolic LU, all built once and reused at every
-/// iteration, as are the numeric factors' storage and the work space (faer's low-level LU: no
-/// allocation per factorisation). The two cell strains couple to every disk: kept in the sparse matrix
-/// they would make the LU dense, so they are eliminated by a bordered solve (the 2 x 2 Schur complement).
-struct Tangent {
-    /// Disk degrees of freedom (`3 N`); the cell strains, if any, follow.
-    disks: usize,
-    dofs: usize,
-    pattern: Vec<Pair<usize, usize>>,
-    symbolic: SymbolicSparseColMat<usize>,
-    argsort: Argsort<usize>,
-    lu: Option<SymbolicLu<usize>>,
-    numeric: NumericLu<usize, f64>,
-    work: MemBuffer,
-    values: Vec<f64>,
-}
-
-/// One factorised tangent: the cell border (the disks' LU stays in the [`Tangent`]).
-struct Factorised {
-    /// `K_dc` (disks x cell), `K_cd` (cell x disks), `K_cc`.
-    border: Vec<[f64; 2]>,
-    border_t: Vec<[f64; 2]>,
-    corner: [[f64; 2]; 2],
-}
-
-impl Tangent {
-    fn new(problem: &StaticProblem) -> Result<Self, String> {
-        let dofs = problem.dofs();
-        let disks = 3 * problem.reference().len();
-        let pattern = problem.pattern();
-        let mut block: Vec<Pair<usize, usize>> = pattern
-            .iter()
-            .filter(|p| p.row < disks && p.col < disks)
-            .copied()
-            .collect();
-        block.extend((0..disks).map(|k| Pair { row: k, col: k }));
-        let (symbolic, argsort) = SymbolicSparseColMat::try_new_from_indices(disks, disks, &block)
-            .map_err(|e| format!("stiffness pattern: {e:?}"))?;
-        Ok(Tangent {
-            disks,
-            dofs,
-            pattern,
-            symbolic,
-            argsort,
-            lu: None,
-            numeric: NumericLu::new(),
-            work: MemBuffer::new(StackReq::EMPTY),
-            values: Vec::with_capacity(block.len()),
-        })
-    }
-
-    /// Factorise `K + diag(damping)` with disk 0's translation pinned (identity rows and columns).
-    fn factorise(&mut self, stiffness: &[f64], damping: &[f64]) -> Result<Factorised, String> {
-        let m = self.disks;
-        let mut border = vec![[0.0; 2]; m];
-        let mut border_t = vec![[0.0; 2]; m];
-        let mut corner = [[0.0; 2]; 2];
-        self.values.clear();
-        for (p, &v) in self.pattern.iter().zip(stiffness) {
-            let pinned = p.row < 2 || p.col < 2;
-            match (p.row < m, p.col < m) {
-                (true, true) => self.values.push(if pinned { 0.0 } else { v }),
-                (true, false) if !pinned => border[p.row][p.col - m] += v,
-                (false, true) if !pinned => border_t[p.col][p.row - m] += v,
-                (false, false) => corner[p.row - m][p.col - m] += v,
-                _ => {}
-            }
-        }
-        self.values
-            .extend((0..m).map(|k| if k < 2 { 1.0 } else { damping[k] }));
-        for k in m..self.dofs {
-            corner[k - m][k - m] += damping[k];
-        }
-        let matrix =
-            SparseColMat::new_from_argsort(self.symbolic.clone(), &self.argsort, &self.values)
-                .map_err(|e| format!("stiffness assembly failed: {e:?}"))?;
-        if self.lu.is_none() {
-            let symbolic = factorize_symbolic_lu(matrix.symbolic(), Default::default())
-                .map_err(|e| format!("symbolic LU failed: {e:?}"))?;
-            let work = StackReq::any_of(&[
-                symbolic.factorize_numeric_lu_scratch::<f64>(Par::Seq, Default::default()),
-                symbolic.solve_in_place_scratch::<f64>(3, Par::Seq),
-            ]);
-            self.work = MemBuffer::try_new(work).map_err(|e| format!("LU work space: {e:?}"))?;
-            self.lu = Some(symbolic);
-        }
-        let symbolic = self.lu.as_ref().expect("set above");
-        symbolic
-            .factorize_numeric_lu(
-                &mut self.numeric,
-                matrix.as_ref(),
-                Par::Seq,
-                MemStack::new(&mut self.work),
-                Default::default(),
-            )
-            .map_err(|e| format!("LU factorisation failed: {e:?}"))?;
-        Ok(Factorised {
-            border,
-            border_t,
-            corner,
-        })
-    }
-}
-
-impl Tangent {
-    /// Solve `(K + damping) dq = rhs` with the last factorisation `f` (disk 0's translation rows of `rhs`
-    /// ignored).
-    fn solve(&mut self, f: &Factorised, rhs: &[f64]) -> Vec<f64> {
-        let m = f.border.len();
-        let cells = rhs.len() - m;
-        let disk_rhs = |r: usize| if r < 2 { 0.0 } else { rhs[r] };
-        // A^-1 [r_d, K_dc]: the disks' response to the residual and to each cell strain.
-        let columns = 1 + cells;
-        let mut x = Mat::<f64>::from_fn(m, columns, |r, c| {
-            if c == 0 {
-                disk_rhs(r)
-            } else {
-                f.border[r][c - 1]
-            }
-        });
-        let symbolic = self.lu.as_ref().expect("solve follows a factorisation");
-        LuRef::new_unchecked(symbolic, &self.numeric).solve_in_place_with_conj(
-            Conj::No,
-            x.as_mut(),
-            Par::Seq,
-            MemStack::new(&mut self.work),
-        );
-        let mut dq: Vec<f64> = (0..m).map(|r| x[(r, 0)]).collect();
-        if cells == 0 {
-            return dq;
-        }
-        // Schur complement S = K_cc - K_cd A^-1 K_dc, right side r_c - K_cd A^-1 r_d.
-        let mut s = f.corner;
-        let mut b = [rhs[m], rhs[m + 1]];
-        for r in 0..m {
-            for k in 0..2 {
-                b[k] -= f.border_t[r][k] * x[(r, 0)];
-                for l in 0..2 {
-                    s[k][l] -= f.border_t[r][k] * x[(r, 1 + l)];
-                }
-            }
-        }
-        let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
-        let eps = [
-            (s[1][1] * b[0] - s[0][1] * b[1]) / det,
-            (s[0][0] * b[1] - s[1][0] * b[0]) / det,
-        ];
-        for (r, v) in dq.iter_mut().enumerate() {
-            *v -= x[(r, 1)] * eps[0] + x[(r, 2)] * eps[1];
-        }
-        dq.extend(eps);
-        dq
-    }
-}
-
 /// Newton iterations from `q = 0` until the relative residual is below `tolerance`.
 pub fn solve_increment(
     problem: &StaticProblem,
     tolerance: f64,
     params: &NewtonParams,
+) -> (Vec<f64>, NewtonReport) {
+    let mut tangent = None;
+    let (q, mut report) = iterate(problem, tolerance, params, &mut tangent);
+    if let Some(t) = &tangent {
+        report.linear = t.counts;
+        report.factorisations = t.counts.factorisations;
+    }
+    (q, report)
+}
+
+/// The iterations of [`solve_increment`]; the tangent's solver, once built, is left in `tangent`.
+fn iterate(
+    problem: &StaticProblem,
+    tolerance: f64,
+    params: &NewtonParams,
+    tangent: &mut Option<TangentSolver>,
 ) -> (Vec<f64>, NewtonReport) {
     // faer's own threads were slower than one at these sizes on 2 cores (N = 1400: 40 ms against
     // 5 ms per factorisation), and one thread keeps the bits independent of the machine.
@@ -318,7 +180,7 @@ pub fn solve_increment(
     };
     let mut eval = problem.evaluate_with(&q, true, TangentKind::Elastic);
     let mut relative = relative_residual_of(problem, &q, &eval.residual);
-    let mut factorisations = 0;
+    let factorisations = 0;
     let mut lambda = params.regularisation;
     let mut damping = vec![0.0; n];
     let report = |outcome, iterations, factorisations, relative| NewtonReport {
@@ -326,6 +188,7 @@ pub fn solve_increment(
         iterations,
         factorisations,
         relative_residual: relative,
+        linear: LinearCounts::default(),
     };
     let diverged = |reason: String, iterations, factorisations, relative| {
         report(
@@ -339,11 +202,24 @@ pub fn solve_increment(
         let reason = "non-finite residual at the start".to_string();
         return (q, diverged(reason, 0, 0, relative));
     }
-    let mut tangent = match Tangent::new(problem) {
-        Ok(t) => t,
+    let pattern = problem.pattern();
+    let tangent = match TangentSolver::with_pattern(problem, &pattern, params.linear) {
+        Ok(t) => tangent.insert(t),
         Err(reason) => return (q, diverged(reason, 0, 0, relative)),
     };
-    let pattern = problem.pattern();
+    // The weights of the merit: cell rows as the stresses they stand for.
+    let weights = |q: &[f64]| -> Vec<f64> {
+        let disks = 3 * problem.reference().len();
+        let mut w = vec![1.0; n];
+        if problem.has_cell_dofs() {
+            let l = problem.reference().cell.lengths;
+            let area = l[0] * l[1] * (1.0 + q[disks]) * (1.0 + q[disks + 1]);
+            for k in 0..2 {
+                w[disks + k] = (1.0 + q[disks + k]) / area;
+            }
+        }
+        w
+    };
     for iteration in 0..params.max_iterations {
         if relative < tolerance {
             return (
@@ -368,16 +244,12 @@ pub fn solve_increment(
         damping
             .iter_mut()
             .for_each(|d| *d = lambda * d.abs().max(floor));
-        factorisations += 1;
-        let lu = match tangent.factorise(&eval.stiffness, &damping) {
-            Ok(lu) => lu,
-            Err(reason) => {
-                return (q, diverged(reason, iteration, factorisations, relative));
-            }
-        };
+        if let Err(reason) = tangent.factorise(&eval.stiffness, &damping) {
+            return (q, diverged(reason, iteration, factorisations, relative));
+        }
         // Disk 0's translation is pinned: its two rows are not equations (its force is minus the sum of
         // all the others, and is checked with them).
-        let mut step = tangent.solve(&lu, &eval.residual);
+        let mut step = tangent.solve(&eval.residual, &weights(&q));
         if step.iter().any(|x| !x.is_finite()) {
             lambda = (lambda * 100.0).max(1e-6);
             continue;
