@@ -19,6 +19,7 @@
 //!   (tolerance 0, so it never stops before iterating): pair pattern, symbolic analysis,
 //!   factorisation, solve (GMRES on the true tangent) and the line search's evaluations;
 //!   `newton-iteration-lu` the same with the sparse LU of the true tangent;
+//! - `moduli`: the relaxed and affine moduli of the state on both branches (`statics::moduli`);
 //! - `fire-iteration`: a FIRE 2.0 run of exactly `FIRE_ITERATIONS` iterations (tolerance 0) from the state;
 //! - `limit-lp`: the limit-load LP for isotropic tension, capped at N = 5600 (2800 = the state tiled
 //!   2x1 is added so the fit has three points);
@@ -260,6 +261,16 @@ fn bench_scaling(c: &mut Criterion) {
             );
             group.bench_function(BenchmarkId::new(id, n), |b| {
                 b.iter(|| solve_increment(&step, 0.0, &params))
+            });
+        }
+        if wants("moduli") {
+            use cohpack::statics::moduli::{cell_moduli, Branch};
+            group.throughput(per_call("moduli"));
+            group.bench_function(BenchmarkId::new("moduli", n), |b| {
+                b.iter(|| {
+                    [Branch::Loading, Branch::Elastic]
+                        .map(|branch| cell_moduli(&law, &packing, branch).expect("moduli"))
+                })
             });
         }
         if wants("fire-iteration") {

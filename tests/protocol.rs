@@ -81,6 +81,33 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
         );
     }
     assert!(dir.path().join("refined.csv").exists());
+    // The moduli of every state: refined, condensed, checked by the strain probe, and stiffer as the
+    // packing consolidates.
+    let args = cohpack::commands::moduli::ModuliArgs {
+        run: cohpack::commands::RunDir {
+            run: dir.path().to_path_buf(),
+        },
+        refine: 1e-10,
+        probe: true,
+        delta: 1e-7,
+    };
+    let moduli = cohpack::commands::moduli::state_moduli(dir.path(), &args).unwrap();
+    assert_eq!(moduli.len(), rows.len());
+    let bulk = |k: usize| cohpack::statics::moduli::bulk(&moduli[k].loading.relaxed);
+    for m in &moduli {
+        assert!(m.refined, "{m:?}");
+        assert!(m.probe_misfit.unwrap() < 1e-3, "{m:?}");
+        let (relaxed, affine) = (
+            cohpack::statics::moduli::bulk(&m.loading.relaxed),
+            cohpack::statics::moduli::bulk(&m.loading.affine),
+        );
+        assert!(relaxed > 0.0 && relaxed < affine, "{m:?}");
+    }
+    assert!(bulk(5) > bulk(0), "{} {}", bulk(5), bulk(0));
+    cohpack::commands::moduli::write_moduli(dir.path(), &moduli).unwrap();
+    let (header, table) = read_csv(&dir.path().join("moduli.csv")).unwrap();
+    assert_eq!(header, cohpack::commands::moduli::MODULI_COLUMNS.to_vec());
+    assert_eq!(table.len(), rows.len());
     // Unloading from any saved state: state 3 (P* = 0.0237) down to 0.01 keeps Phi nearly constant.
     let unload = tempfile::tempdir().unwrap();
     let u = run_unloading(dir.path(), 3, 0.01, None, unload.path(), &QUIET).unwrap();

@@ -179,6 +179,13 @@ pub const COSTS: &[Cost] = &[
         cap: None,
     },
     Cost {
+        id: "moduli",
+        what: "the relaxed and affine moduli of one state on both branches (statics::moduli::cell_moduli twice)",
+        per_call: 1,
+        sizes: &SIZES,
+        cap: None,
+    },
+    Cost {
         id: "fire-iteration",
         what: "one FIRE 2.0 iteration (mean over 20 per call, set-up included)",
         per_call: FIRE_ITERATIONS,

@@ -13,6 +13,7 @@ pub mod bench_scaling;
 pub mod config;
 pub mod crossval;
 pub mod merge;
+pub mod moduli;
 pub mod peers;
 pub mod plot;
 pub mod refine;
@@ -54,6 +55,7 @@ pub enum Command {
     Stability(stability::StabilityArgs),
     Crossval(crossval::CrossvalArgs),
     Refine(refine::RefineArgs),
+    Moduli(moduli::ModuliArgs),
     Plot(plot::PlotArgs),
     Summary(summary::SummaryArgs),
     TensionFigure(tension::TensionFigureArgs),
@@ -88,6 +90,7 @@ impl Command {
             Command::Stability(a) => stability::execute(a),
             Command::Crossval(a) => crossval::execute(a),
             Command::Refine(a) => refine::execute(a),
+            Command::Moduli(a) => moduli::execute(a),
             Command::Plot(a) => plot::execute(a),
             Command::Summary(a) => summary::execute(a),
             Command::TensionFigure(a) => tension::execute_figure(a),

@@ -46,6 +46,10 @@ pub struct StaticProblem {
     pairs: Vec<StaticPair>,
     /// Largest displacement (units of `a`) for which the pair list is complete.
     pub margin: f64,
+    /// Cell strains imposed on a fixed cell (zero unless [`StaticProblem::with_cell_strain`]): the
+    /// branch vectors are `l = D w` with `D = diag(1 + strain)`, and the springs advance by the affine
+    /// motion as by any other.
+    imposed_strain: [f64; 2],
 }
 
 /// Residual (and optionally the stiffness) at one point.
@@ -96,7 +100,21 @@ impl StaticProblem {
             reference,
             pairs,
             margin,
+            imposed_strain: [0.0; 2],
         }
+    }
+
+    /// A fixed cell strained by `strain` (`L_k = L_k^ref (1 + strain_k)`) from the reference packing:
+    /// the disks free, the friction springs incremental from the reference's (a strain probe).
+    pub fn with_cell_strain(
+        law: LawParams,
+        reference: &Packing,
+        strain: [f64; 2],
+        margin: f64,
+    ) -> Self {
+        let mut problem = StaticProblem::new(law, Load::FixedCell, reference, margin);
+        problem.imposed_strain = strain;
+        problem
     }
 
     /// Does the load control the cell (two strain degrees of freedom)?
@@ -171,7 +189,7 @@ impl StaticProblem {
         let eps = if cell {
             [q[3 * n], q[3 * n + 1]]
         } else {
-            [0.0; 2]
+            self.imposed_strain
         };
         let stretch = [1.0 + eps[0], 1.0 + eps[1]];
         let mut residual = vec![0.0; self.dofs()];
@@ -295,6 +313,9 @@ impl StaticProblem {
         }
         if self.has_cell_dofs() {
             p.cell.lengths = [l_ref[0] * (1.0 + q[3 * n]), l_ref[1] * (1.0 + q[3 * n + 1])];
+        } else {
+            let s = self.imposed_strain;
+            p.cell.lengths = [l_ref[0] * (1.0 + s[0]), l_ref[1] * (1.0 + s[1])];
         }
         p.strain_rate = [0.0; 2];
         p.contacts = self.evaluate(q, false).contacts;

@@ -136,8 +136,9 @@ pub struct TangentSolver {
     border: Vec<[f64; 2]>,
     border_t: Vec<[f64; 2]>,
     corner: [[f64; 2]; 2],
-    /// `S^-1 K_dc` (or `A^-1 K_dc` after an LU) and the Schur complement's inverse.
+    /// `S^-1 K_dc` (or `A^-1 K_dc` after an LU), the Schur complement and its inverse.
     border_solved: Vec<[f64; 2]>,
+    schur: [[f64; 2]; 2],
     schur_inverse: [[f64; 2]; 2],
     work: MemBuffer,
     pub counts: LinearCounts,
@@ -329,6 +330,7 @@ impl TangentSolver {
             border_t: vec![[0.0; 2]; disks],
             corner: [[0.0; 2]; 2],
             border_solved: vec![[0.0; 2]; disks],
+            schur: [[0.0; 2]; 2],
             schur_inverse: [[0.0; 2]; 2],
             work,
             counts: LinearCounts {
@@ -479,12 +481,25 @@ impl TangentSolver {
                 }
             }
         }
+        self.schur = s;
         let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
         self.schur_inverse = [
             [s[1][1] / det, -s[0][1] / det],
             [-s[1][0] / det, s[0][0] / det],
         ];
         self.schur_inverse.iter().flatten().all(|v| v.is_finite())
+    }
+
+    /// The cell's stiffness with the disks relaxed, `K_cc - K_cd A^-1 K_dc`, from the last
+    /// factorisation (exact when it is an LU, or when the disks' block is symmetric); zero without cell
+    /// degrees of freedom.
+    pub fn condensed_cell_stiffness(&self) -> [[f64; 2]; 2] {
+        self.schur
+    }
+
+    /// The cell's own block `K_cc` (the disks held at their affine positions), damping included.
+    pub fn cell_block(&self) -> [[f64; 2]; 2] {
+        self.corner
     }
 
     /// The bordered solve with the current factorisation: `M^-1 rhs` (disk 0's translation rows of

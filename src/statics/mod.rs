@@ -4,6 +4,7 @@
 //!   friction);
 //! - [`newton`]: damped Newton (Levenberg-Marquardt) on one increment;
 //! - [`linear`]: the linear solve of a Newton step (L D L^T of the symmetric part, GMRES, LU fallback);
+//! - [`moduli`]: the elastic moduli of the cell, condensed from the tangent, and a strain probe;
 //! - [`fire`]: FIRE 2.0 relaxation as an equilibrator;
 //! - [`equilibrator`]: the static equilibrator, Newton with a relaxation where Newton stalls, every state
 //!   checked for stability (`--solver static`);
@@ -16,5 +17,6 @@ pub mod equilibrator;
 pub mod fire;
 pub mod limit;
 pub mod linear;
+pub mod moduli;
 pub mod newton;
 pub mod stability;

@@ -1,0 +1,294 @@
+//! The `moduli` command: the elastic moduli of every saved state of a run, or of every sample of an
+//! ensemble ([`crate::statics::moduli`]: the cell's stiffness with the disks relaxed, the Schur
+//! complement of the tangent, beside the affine value; both branches of the contacts at their caps).
+//!
+//! Each state is first refined by Newton at its `P*` to `--refine` (a precise equilibrium: the
+//! moduli are derivatives at an equilibrium), then condensed; with `--probe` each is also checked by
+//! the strain probe (`+-delta` on each axis, Newton to the refine tolerance). Writes `DIR/moduli.csv`
+//! and the figure `DIR/moduli.svg/.png` (the relaxed and affine bulk moduli and `C11`, `C22` against
+//! `P*` in log-log, loading and unloading states apart).
+
+use crate::commands::RunDir;
+use crate::io::figures::{Curve, Plot, Style};
+use crate::io::rundir::{is_ensemble, load_state, sample_dirs, RunError, RunRecord};
+use crate::io::table::write_csv;
+use crate::model::Load;
+use crate::statics::assemble::StaticProblem;
+use crate::statics::moduli::{bulk, cell_moduli, probe_moduli, Branch, CellModuli};
+use crate::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
+use anyhow::Context;
+use std::path::Path;
+use std::time::Instant;
+
+/// Elastic moduli of every saved state (condensed tangent, affine value, both branches of the contacts
+/// at their caps): writes RUN_DIR/moduli.csv and moduli.svg/.png (for an ensemble, each sample's).
+#[derive(clap::Args)]
+pub struct ModuliArgs {
+    #[command(flatten)]
+    pub run: RunDir,
+    /// Refine each state by Newton at its P* to this relative tolerance first (0: as saved).
+    #[arg(long, default_value_t = 1e-10)]
+    pub refine: f64,
+    /// Check each state with the strain probe (+-delta on each axis, Newton, stress difference).
+    #[arg(long)]
+    pub probe: bool,
+    /// Strain of the probe.
+    #[arg(long, default_value_t = 1e-7)]
+    pub delta: f64,
+}
+
+/// Columns of `moduli.csv` (the relaxed moduli on the loading branch first; units of `F0/a`).
+pub const MODULI_COLUMNS: [&str; 24] = [
+    "index",
+    "stage",
+    "p_star",
+    "solid_fraction",
+    "z",
+    "c11",
+    "c22",
+    "c12",
+    "c21",
+    "bulk",
+    "c11_affine",
+    "c22_affine",
+    "c12_affine",
+    "bulk_affine",
+    "c11_elastic",
+    "c22_elastic",
+    "c12_elastic",
+    "bulk_elastic",
+    "probe_misfit",
+    "refined_residual",
+    "floppy_modes",
+    "stability",
+    "refined",
+    "wall_s",
+];
+
+/// The moduli of one state.
+#[derive(Clone, Debug)]
+pub struct StateModuli {
+    pub index: usize,
+    pub stage: String,
+    pub p_star: f64,
+    pub solid_fraction: f64,
+    pub z: f64,
+    pub loading: CellModuli,
+    pub elastic: CellModuli,
+    /// Largest `|C_probe - C|` over the four entries, relative to the largest `|C|`.
+    pub probe_misfit: Option<f64>,
+    pub refined: bool,
+    pub refined_residual: f64,
+    pub floppy_modes: Option<usize>,
+    pub stability: Option<String>,
+    pub wall_s: f64,
+}
+
+impl StateModuli {
+    fn cells(&self) -> Vec<String> {
+        let e = |x: f64| format!("{x:.6e}");
+        let (c, a, el) = (
+            &self.loading.relaxed,
+            &self.loading.affine,
+            &self.elastic.relaxed,
+        );
+        vec![
+            self.index.to_string(),
+            self.stage.clone(),
+            format!("{:.6}", self.p_star),
+            format!("{:.6}", self.solid_fraction),
+            format!("{:.4}", self.z),
+            e(c[0][0]),
+            e(c[1][1]),
+            e(c[0][1]),
+            e(c[1][0]),
+            e(bulk(c)),
+            e(a[0][0]),
+            e(a[1][1]),
+            e(a[0][1]),
+            e(bulk(a)),
+            e(el[0][0]),
+            e(el[1][1]),
+            e(el[0][1]),
+            e(bulk(el)),
+            self.probe_misfit
+                .map_or(String::new(), |m| format!("{m:.3e}")),
+            format!("{:.3e}", self.refined_residual),
+            self.floppy_modes.map_or(String::new(), |f| f.to_string()),
+            self.stability.clone().unwrap_or_default(),
+            self.refined.to_string(),
+            format!("{:.3}", self.wall_s),
+        ]
+    }
+}
+
+/// `cohpack moduli`: the moduli of every state of a run (or of each sample of an ensemble).
+pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
+    if !(args.refine.is_finite() && args.refine >= 0.0) {
+        anyhow::bail!("--refine: expected a tolerance >= 0, got {}", args.refine);
+    }
+    if !(args.delta.is_finite() && args.delta > 0.0) {
+        anyhow::bail!("--delta: expected a strain > 0, got {}", args.delta);
+    }
+    let dir = &args.run.run;
+    let dirs = if is_ensemble(dir) {
+        sample_dirs(dir)?.into_iter().map(|(_, d)| d).collect()
+    } else {
+        vec![dir.clone()]
+    };
+    for d in dirs {
+        let t0 = Instant::now();
+        let states = state_moduli(&d, &args)
+            .with_context(|| format!("moduli of the states of {}", d.display()))?;
+        for s in &states {
+            println!(
+                "{} state {:>3} {} P* = {:.4}: Phi = {:.4}, B = {:.4e} (affine {:.4e}, elastic branch {:.4e}) F0/a, C11 = {:.4e}, C22 = {:.4e}, C12 = {:.4e}{}",
+                d.display(),
+                s.index,
+                s.stage,
+                s.p_star,
+                s.solid_fraction,
+                bulk(&s.loading.relaxed),
+                bulk(&s.loading.affine),
+                bulk(&s.elastic.relaxed),
+                s.loading.relaxed[0][0],
+                s.loading.relaxed[1][1],
+                s.loading.relaxed[0][1],
+                s.probe_misfit
+                    .map_or(String::new(), |m| format!(", probe misfit {m:.2e}"))
+            );
+        }
+        write_moduli(&d, &states)?;
+        println!(
+            "{}: {} states in {:.1} s",
+            d.join("moduli.csv").display(),
+            states.len(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+/// The moduli of every saved state of the run in `dir` (module docs).
+pub fn state_moduli(dir: &Path, args: &ModuliArgs) -> Result<Vec<StateModuli>, RunError> {
+    let record = RunRecord::load(dir)?;
+    let law = record.config.law.params();
+    let fail = |index: usize, message: String| RunError::Input {
+        path: dir.join("states").display().to_string(),
+        message: format!("state {index}: {message}"),
+    };
+    let mut out = Vec::new();
+    for row in &record.rows {
+        let t0 = Instant::now();
+        let saved = load_state(dir, row.index)?;
+        let load = Load::Isotropic {
+            pressure: row.p_star,
+        };
+        let problem = StaticProblem::new(law, load, &saved, 0.05);
+        let (packing, refined, refined_residual) = if args.refine > 0.0 {
+            let (q, report) = solve_increment(&problem, args.refine, &NewtonParams::default());
+            if report.outcome == NewtonOutcome::Converged {
+                (problem.packing_at(&q), true, report.relative_residual)
+            } else {
+                let zero = vec![0.0; problem.dofs()];
+                let before = crate::statics::newton::relative_residual(&problem, &zero);
+                (saved, false, before)
+            }
+        } else {
+            let zero = vec![0.0; problem.dofs()];
+            let before = crate::statics::newton::relative_residual(&problem, &zero);
+            (saved, false, before)
+        };
+        let loading =
+            cell_moduli(&law, &packing, Branch::Loading).map_err(|e| fail(row.index, e))?;
+        let elastic =
+            cell_moduli(&law, &packing, Branch::Elastic).map_err(|e| fail(row.index, e))?;
+        let probe_misfit = if args.probe {
+            let tolerance = if args.refine > 0.0 {
+                args.refine
+            } else {
+                1e-10
+            };
+            match probe_moduli(&law, &packing, args.delta, tolerance) {
+                Ok(probe) => {
+                    let c = &loading.relaxed;
+                    let scale = c.iter().flatten().map(|v| v.abs()).fold(0.0, f64::max);
+                    let worst = (0..4)
+                        .map(|k| (probe[k / 2][k % 2] - c[k / 2][k % 2]).abs())
+                        .fold(0.0, f64::max);
+                    Some(worst / scale)
+                }
+                Err(_) => Some(f64::NAN),
+            }
+        } else {
+            None
+        };
+        out.push(StateModuli {
+            index: row.index,
+            stage: row.stage.clone(),
+            p_star: row.p_star,
+            solid_fraction: packing.solid_fraction(),
+            z: row.z,
+            loading,
+            elastic,
+            probe_misfit,
+            refined,
+            refined_residual,
+            floppy_modes: row.stability.map(|s| s.floppy_modes),
+            stability: row
+                .stability
+                .map(|s| format!("{:?}", s.verdict).to_lowercase()),
+            wall_s: t0.elapsed().as_secs_f64(),
+        });
+    }
+    Ok(out)
+}
+
+/// Write `DIR/moduli.csv` and the figure `DIR/moduli.svg/.png`.
+pub fn write_moduli(dir: &Path, states: &[StateModuli]) -> anyhow::Result<()> {
+    let rows: Vec<Vec<String>> = states.iter().map(StateModuli::cells).collect();
+    write_csv(&dir.join("moduli.csv"), &MODULI_COLUMNS, &rows)?;
+    let mut curves = Vec::new();
+    for (stage, dashed) in [("consolidation", false), ("unloading", true)] {
+        let of = |f: &dyn Fn(&StateModuli) -> f64| -> Vec<(f64, f64)> {
+            states
+                .iter()
+                .filter(|s| s.stage == stage || (stage == "consolidation" && s.stage == "assembly"))
+                .map(|s| (s.p_star, f(s)))
+                .filter(|(_, y)| *y > 0.0)
+                .collect()
+        };
+        let style = if dashed {
+            Style::Dashed
+        } else {
+            Style::LineMarkers
+        };
+        let series = [
+            ("B relaxed", of(&|s| bulk(&s.loading.relaxed)), 0),
+            ("B affine", of(&|s| bulk(&s.loading.affine)), 1),
+            ("C11 relaxed", of(&|s| s.loading.relaxed[0][0]), 2),
+            ("C22 relaxed", of(&|s| s.loading.relaxed[1][1]), 3),
+        ];
+        for (label, points, color) in series {
+            if !points.is_empty() {
+                curves.push(Curve {
+                    label: format!("{label}, {stage}"),
+                    points,
+                    errors: None,
+                    style,
+                    color,
+                });
+            }
+        }
+    }
+    Plot {
+        title: "Elastic moduli of the cell",
+        x_label: "P* = a P / F0",
+        y_label: "modulus (F0 / a)",
+        log_x: true,
+        log_y: true,
+        curves: &curves,
+    }
+    .save(&dir.join("moduli"))?;
+    Ok(())
+}

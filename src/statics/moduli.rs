@@ -1,0 +1,140 @@
+//! Elastic moduli of an equilibrium state: the stiffness of the periodic cell's two strains.
+//!
+//! The cell of the model is rectangular, `L_k = L_k^ref (1 + eps_k)`, and its two strains are degrees
+//! of freedom of the static problem ([`super::assemble`]). Their row of the residual is
+//! `R_k = A_ref (1 + eps_other) (sigma_kk - sigma_ext)` (stress compressive positive), so at an
+//! equilibrium `-dR_k / d eps_l = -A_ref d sigma_kk / d eps_l`: the moduli
+//!
+//! `C_kl = -d sigma_kk / d eps_l = S_kl / A_ref`,
+//!
+//! with `S` the cell's block of the tangent `K = -dR/dq`
+//! - **relaxed**: after the disks' displacements and rotations have relaxed, the Schur complement
+//!   `S = K_cc - K_cd A^-1 K_dc` of the disks' block `A` (sparse solves with the factorisation of the
+//!   static solver, [`super::linear`]);
+//! - **affine** (Voigt): `S = K_cc`, every disk carried with the cell.
+//!
+//! `C11`, `C22` (axial) and `C12`, `C21` (cross) are reported; the 2D bulk modulus of the relaxed cell is
+//! `B = (C11 + C12 + C21 + C22) / 4` (`dP = -B d(ln A)` under `eps_1 = eps_2`). The model's cell has no
+//! shear degree of freedom, so there is no `C66` here.
+//!
+//! A contact whose tangential force (or rolling moment) sits at its cap has two tangents: the **loading**
+//! branch (it slides on: the consistent tangent of [`crate::model::law::Tangent::Consistent`], not
+//! symmetric, solved by LU) and the **elastic** branch (it sticks: the springs' own stiffness, symmetric,
+//! solved by `L D L^T`). They differ only where such contacts exist; both are offered.
+//!
+//! The check is a strain probe ([`probe_moduli`]): the fixed cell strained by `+-delta` along each axis
+//! (the springs incremental from the state's, so they see the affine motion), Newton on the disks to a
+//! tight tolerance, and the central difference of the measured stress.
+
+use super::assemble::StaticProblem;
+use super::linear::{LinearSolver, TangentSolver};
+use super::newton::{solve_increment, NewtonOutcome, NewtonParams};
+use crate::dynamics::{DynamicsParams, Integrator};
+use crate::model::law::Tangent;
+use crate::model::stress::pressure;
+use crate::model::{LawParams, Load, Packing};
+use serde::{Deserialize, Serialize};
+
+/// Which tangent a contact at its cap takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Branch {
+    /// It slides on (consistent tangent).
+    Loading,
+    /// It sticks (the springs' stiffness).
+    Elastic,
+}
+
+/// The moduli of the cell (units of `F0/a`), `C[k][l] = -d sigma_kk / d eps_l`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct CellModuli {
+    pub relaxed: [[f64; 2]; 2],
+    pub affine: [[f64; 2]; 2],
+}
+
+/// The 2D bulk modulus `(C11 + C12 + C21 + C22) / 4` of a modulus matrix.
+pub fn bulk(c: &[[f64; 2]; 2]) -> f64 {
+    0.25 * (c[0][0] + c[0][1] + c[1][0] + c[1][1])
+}
+
+/// The stress tensor (`[s11, s12, s21, s22]`, compressive positive) of a packing at rest.
+pub fn stress_at_rest(law: &LawParams, packing: &Packing) -> Result<[f64; 4], String> {
+    let mut p = packing.clone();
+    p.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
+    p.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
+    p.strain_rate = [0.0; 2];
+    let it = Integrator::new(*law, DynamicsParams::default(), &mut p).map_err(|e| e.to_string())?;
+    Ok(it.stress(&p))
+}
+
+/// The relaxed and affine moduli of `packing` (an equilibrium state) on `branch` (module docs).
+pub fn cell_moduli(
+    law: &LawParams,
+    packing: &Packing,
+    branch: Branch,
+) -> Result<CellModuli, String> {
+    let p = pressure(&stress_at_rest(law, packing)?);
+    let problem = StaticProblem::new(*law, Load::Isotropic { pressure: p }, packing, 0.0);
+    let q = vec![0.0; problem.dofs()];
+    let (tangent, solver) = match branch {
+        Branch::Loading => (Tangent::Consistent, LinearSolver::Lu),
+        Branch::Elastic => (Tangent::Elastic, LinearSolver::Ldlt),
+    };
+    let e = problem.evaluate_with(&q, true, tangent);
+    let pattern = problem.pattern();
+    // Rattlers and floppy modes make the disks' block singular; they do not couple to the cell, so a
+    // damping of 1e-12 of the largest diagonal stiffness on the disks holds them without moving the
+    // moduli. The cell's own rows are not damped.
+    let disks = 3 * packing.len();
+    let mut diagonal = vec![0.0; problem.dofs()];
+    for (entry, v) in pattern.iter().zip(&e.stiffness) {
+        if entry.row == entry.col {
+            diagonal[entry.row] += v;
+        }
+    }
+    let largest = diagonal.iter().map(|d| d.abs()).fold(0.0, f64::max);
+    let damping: Vec<f64> = (0..problem.dofs())
+        .map(|k| if k < disks { 1e-12 * largest } else { 0.0 })
+        .collect();
+    let mut tangent = TangentSolver::with_pattern(&problem, &pattern, solver)?;
+    tangent.factorise(&e.stiffness, &damping)?;
+    let area = packing.cell.area();
+    let scale = |s: [[f64; 2]; 2]| s.map(|row| row.map(|v| v / area));
+    Ok(CellModuli {
+        relaxed: scale(tangent.condensed_cell_stiffness()),
+        affine: scale(tangent.cell_block()),
+    })
+}
+
+/// The moduli by a strain probe: the fixed cell strained by `+-delta` along each axis from `packing`,
+/// the disks brought to equilibrium by Newton to `tolerance` (relative to `F0`), and
+/// `C_kl = -(sigma_kk(+delta e_l) - sigma_kk(-delta e_l)) / (2 delta)`.
+pub fn probe_moduli(
+    law: &LawParams,
+    packing: &Packing,
+    delta: f64,
+    tolerance: f64,
+) -> Result<[[f64; 2]; 2], String> {
+    let mut c = [[0.0; 2]; 2];
+    for l in 0..2 {
+        let mut stress = Vec::new();
+        for sign in [1.0, -1.0] {
+            let mut strain = [0.0; 2];
+            strain[l] = sign * delta;
+            let problem = StaticProblem::with_cell_strain(*law, packing, strain, 0.05);
+            let (q, report) = solve_increment(&problem, tolerance, &NewtonParams::default());
+            if report.outcome != NewtonOutcome::Converged {
+                return Err(format!(
+                    "strain probe {strain:?}: Newton {} at {:.2e} F0",
+                    report.outcome, report.relative_residual
+                ));
+            }
+            stress.push(stress_at_rest(law, &problem.packing_at(&q))?);
+        }
+        for (k, row) in c.iter_mut().enumerate() {
+            let diagonal = 3 * k;
+            row[l] = -(stress[0][diagonal] - stress[1][diagonal]) / (2.0 * delta);
+        }
+    }
+    Ok(c)
+}

@@ -1,0 +1,140 @@
+//! The elastic moduli of the cell: condensed from the tangent, against the analytic triangular crystal
+//! and against a strain probe.
+
+use cohpack::model::grains::Grains;
+use cohpack::model::{LawParams, Load, Packing};
+use cohpack::statics::assemble::StaticProblem;
+use cohpack::statics::moduli::{bulk, cell_moduli, probe_moduli, Branch};
+use cohpack::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
+use rand::RngExt;
+
+mod common;
+
+/// The bonded triangular crystal at the rest overlap `F0 / K_N` (no force in any bond): every bond a
+/// normal spring `K_N` and a tangential spring `K_T` of length `d`, three bonds per site of area
+/// `sqrt(3) d^2 / 2`, so `C_ijkl = (2 / sqrt 3) sum_bonds (K_N n_i n_j n_k n_l + K_T ...)`:
+/// `C11 = C22 = (2 / sqrt 3) (9 K_N / 8 + 3 K_T / 8)`, `C12 = (2 / sqrt 3) (3 / 8) (K_N - K_T)`. A
+/// Bravais lattice relaxes nothing: relaxed = affine.
+#[test]
+fn the_bonded_crystal_has_the_moduli_of_its_springs() {
+    for ratio in [1.0, 0.5] {
+        let mut law = LawParams::paper(0.005);
+        law.tangential_stiffness = ratio * law.normal_stiffness;
+        let rest = 1.0 - law.adhesion_force / law.normal_stiffness;
+        let p = common::triangular_crystal(8, 8, rest);
+        let (kn, kt) = (law.normal_stiffness, law.tangential_stiffness);
+        let c11 = 2.0 / 3f64.sqrt() * (9.0 * kn / 8.0 + 3.0 * kt / 8.0);
+        let c12 = 2.0 / 3f64.sqrt() * 3.0 / 8.0 * (kn - kt);
+        for branch in [Branch::Loading, Branch::Elastic] {
+            let m = cell_moduli(&law, &p, branch).unwrap();
+            for c in [m.relaxed, m.affine] {
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * c11;
+                assert!(
+                    close(c[0][0], c11) && close(c[1][1], c11),
+                    "{m:?} against {c11}"
+                );
+                assert!(
+                    close(c[0][1], c12) && close(c[1][0], c12),
+                    "{m:?} against {c12}"
+                );
+            }
+        }
+        let probe = probe_moduli(&law, &p, 1e-7, 1e-10).unwrap();
+        for k in 0..2 {
+            assert!((probe[k][k] - c11).abs() <= 1e-4 * c11, "{probe:?}");
+            assert!((probe[k][1 - k] - c12).abs() <= 1e-4 * c11, "{probe:?}");
+        }
+    }
+}
+
+/// A disordered packing: the crystal with radii spread by 1e-5 a (some bonds compressed, some
+/// stretched into the attractive range), brought by Newton to equilibrium at `P* = 0.1`, then `0.5`.
+fn disordered(law: &LawParams) -> Packing {
+    let mut p = common::triangular_crystal(8, 8, 1.0 - 1e-5);
+    let mut rng = rand_pcg::Pcg64::new(11, 3);
+    let radii: Vec<f64> = (0..p.len())
+        .map(|_| 0.5 * (1.0 - rng.random_range(0.0..1e-5)))
+        .collect();
+    p.grains = Grains::from_radii(radii);
+    for pressure in [0.1, 0.5] {
+        let problem = StaticProblem::new(*law, Load::Isotropic { pressure }, &p, 0.05);
+        let (q, report) = solve_increment(&problem, 1e-10, &NewtonParams::default());
+        assert_eq!(report.outcome, NewtonOutcome::Converged, "{report:?}");
+        p = problem.packing_at(&q);
+    }
+    p
+}
+
+/// A loose aggregate (50 disks, contacts, attractive pairs, rattlers) brought to equilibrium at
+/// `P* = 0.05` by the static equilibrator, to 1e-9.
+fn aggregate(law: &LawParams) -> Packing {
+    use cohpack::dynamics::DynamicsParams;
+    use cohpack::equilibrium::{Equilibrator, Silent};
+    use cohpack::statics::equilibrator::{StabilityCheck, StaticEquilibrator, StaticParams};
+    let mut p = common::aggregating_gas(law, 50, 5, 40.0);
+    let mut e = StaticEquilibrator {
+        law: *law,
+        params: StaticParams::default(),
+        dynamics: DynamicsParams::default(),
+        fire: Default::default(),
+        stability: Some(StabilityCheck {
+            tolerance: 1e-9,
+            modes: 6,
+        }),
+        tolerance: 1e-9,
+        check_interval: 200,
+        max_time: 500.0,
+    };
+    let r = e
+        .equilibrate(&mut p, Load::Isotropic { pressure: 0.05 }, &mut Silent)
+        .unwrap();
+    assert!(r.equilibrium, "{r:?}");
+    p
+}
+
+#[test]
+fn the_condensed_moduli_of_an_aggregate_are_those_of_a_strain_probe() {
+    let law = LawParams::paper(0.005);
+    let p = aggregate(&law);
+    let m = cell_moduli(&law, &p, Branch::Elastic).unwrap();
+    let probe = probe_moduli(&law, &p, 1e-7, 1e-10).unwrap();
+    eprintln!(
+        "condensed {:?}, affine {:?}, probe {probe:?}",
+        m.relaxed, m.affine
+    );
+    let scale = m.relaxed[0][0].abs().max(m.relaxed[1][1].abs());
+    for k in 0..2 {
+        for l in 0..2 {
+            assert!(
+                (m.relaxed[k][l] - probe[k][l]).abs() <= 1e-3 * scale,
+                "condensed {:?}, probe {probe:?}",
+                m.relaxed
+            );
+        }
+    }
+    // A loose structure bends: far softer than affine.
+    assert!(bulk(&m.relaxed) < 0.5 * bulk(&m.affine), "{m:?}");
+}
+
+#[test]
+fn the_condensed_moduli_are_those_of_a_strain_probe() {
+    let law = LawParams::paper(0.005);
+    let p = disordered(&law);
+    let m = cell_moduli(&law, &p, Branch::Elastic).unwrap();
+    let probe = probe_moduli(&law, &p, 1e-7, 1e-10).unwrap();
+    let scale = m.relaxed[0][0].abs();
+    for k in 0..2 {
+        for l in 0..2 {
+            assert!(
+                (m.relaxed[k][l] - probe[k][l]).abs() <= 1e-3 * scale,
+                "condensed {:?}, probe {probe:?}",
+                m.relaxed
+            );
+        }
+    }
+    // Nearly a lattice: nearly affine.
+    assert!(
+        (bulk(&m.relaxed) - bulk(&m.affine)).abs() <= 1e-6 * bulk(&m.affine),
+        "{m:?}"
+    );
+}
