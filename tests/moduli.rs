@@ -138,3 +138,24 @@ fn the_condensed_moduli_are_those_of_a_strain_probe() {
         "{m:?}"
     );
 }
+
+#[test]
+fn the_dynamic_strain_probe_gives_the_condensed_moduli() {
+    use cohpack::dynamics::DynamicsParams;
+    use cohpack::statics::moduli::dynamic_probe_moduli;
+    let law = LawParams::paper(0.005);
+    let p = disordered(&law);
+    let m = cell_moduli(&law, &p, Branch::Elastic).unwrap();
+    let dynamic =
+        dynamic_probe_moduli(&law, &DynamicsParams::default(), &p, 1e-6, 1e-9, 200.0).unwrap();
+    let scale = m.relaxed[0][0].abs();
+    for k in 0..2 {
+        for l in 0..2 {
+            assert!(
+                (m.relaxed[k][l] - dynamic[k][l]).abs() <= 1e-3 * scale,
+                "condensed {:?}, dynamic probe {dynamic:?}",
+                m.relaxed
+            );
+        }
+    }
+}

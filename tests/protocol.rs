@@ -90,6 +90,8 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
         refine: 1e-10,
         probe: true,
         delta: 1e-7,
+        dynamic_probe: None,
+        states: Vec::new(),
     };
     let moduli = cohpack::commands::moduli::state_moduli(dir.path(), &args).unwrap();
     assert_eq!(moduli.len(), rows.len());
@@ -108,6 +110,10 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
     let (header, table) = read_csv(&dir.path().join("moduli.csv")).unwrap();
     assert_eq!(header, cohpack::commands::moduli::MODULI_COLUMNS.to_vec());
     assert_eq!(table.len(), rows.len());
+    assert!(
+        table.iter().all(|row| row.len() == header.len()),
+        "{table:?}"
+    );
     // Unloading from any saved state: state 3 (P* = 0.0237) down to 0.01 keeps Phi nearly constant.
     let unload = tempfile::tempdir().unwrap();
     let u = run_unloading(dir.path(), 3, 0.01, None, unload.path(), &QUIET).unwrap();

@@ -14,7 +14,9 @@ use crate::io::rundir::{is_ensemble, load_state, sample_dirs, RunError, RunRecor
 use crate::io::table::write_csv;
 use crate::model::Load;
 use crate::statics::assemble::StaticProblem;
-use crate::statics::moduli::{bulk, cell_moduli, probe_moduli, Branch, CellModuli};
+use crate::statics::moduli::{
+    bulk, cell_moduli, dynamic_probe_moduli, probe_moduli, Branch, CellModuli,
+};
 use crate::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
 use anyhow::Context;
 use std::path::Path;
@@ -32,13 +34,22 @@ pub struct ModuliArgs {
     /// Check each state with the strain probe (+-delta on each axis, Newton, stress difference).
     #[arg(long)]
     pub probe: bool,
-    /// Strain of the probe.
-    #[arg(long, default_value_t = 1e-7)]
+    /// Strain of the probe (an unloaded state has contacts at the kink of the law, zero overlap, within
+    /// strains of 1e-7: the probe's linear range is smaller there).
+    #[arg(long, default_value_t = 1e-8)]
     pub delta: f64,
+    /// Also check each state with the dynamic probe: the strain +-DELTA reached at a constant rate over
+    /// one T0 by the DEM, the fixed cell then equilibrated to 1e-9 F0 (slow: tens of seconds a state
+    /// at N = 1400).
+    #[arg(long, value_name = "DELTA")]
+    pub dynamic_probe: Option<f64>,
+    /// Only these states (indices of states.csv, comma-separated); default every state.
+    #[arg(long, value_delimiter = ',')]
+    pub states: Vec<usize>,
 }
 
 /// Columns of `moduli.csv` (the relaxed moduli on the loading branch first; units of `F0/a`).
-pub const MODULI_COLUMNS: [&str; 24] = [
+pub const MODULI_COLUMNS: [&str; 25] = [
     "index",
     "stage",
     "p_star",
@@ -58,6 +69,7 @@ pub const MODULI_COLUMNS: [&str; 24] = [
     "c12_elastic",
     "bulk_elastic",
     "probe_misfit",
+    "dynamic_probe_misfit",
     "refined_residual",
     "floppy_modes",
     "stability",
@@ -77,6 +89,8 @@ pub struct StateModuli {
     pub elastic: CellModuli,
     /// Largest `|C_probe - C|` over the four entries, relative to the largest `|C|`.
     pub probe_misfit: Option<f64>,
+    /// The same for the dynamic probe.
+    pub dynamic_probe_misfit: Option<f64>,
     pub refined: bool,
     pub refined_residual: f64,
     pub floppy_modes: Option<usize>,
@@ -113,6 +127,8 @@ impl StateModuli {
             e(bulk(el)),
             self.probe_misfit
                 .map_or(String::new(), |m| format!("{m:.3e}")),
+            self.dynamic_probe_misfit
+                .map_or(String::new(), |m| format!("{m:.3e}")),
             format!("{:.3e}", self.refined_residual),
             self.floppy_modes.map_or(String::new(), |f| f.to_string()),
             self.stability.clone().unwrap_or_default(),
@@ -130,6 +146,11 @@ pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
     if !(args.delta.is_finite() && args.delta > 0.0) {
         anyhow::bail!("--delta: expected a strain > 0, got {}", args.delta);
     }
+    if let Some(d) = args.dynamic_probe {
+        if !(d.is_finite() && d > 0.0) {
+            anyhow::bail!("--dynamic-probe: expected a strain > 0, got {d}");
+        }
+    }
     let dir = &args.run.run;
     let dirs = if is_ensemble(dir) {
         sample_dirs(dir)?.into_iter().map(|(_, d)| d).collect()
@@ -142,7 +163,7 @@ pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
             .with_context(|| format!("moduli of the states of {}", d.display()))?;
         for s in &states {
             println!(
-                "{} state {:>3} {} P* = {:.4}: Phi = {:.4}, B = {:.4e} (affine {:.4e}, elastic branch {:.4e}) F0/a, C11 = {:.4e}, C22 = {:.4e}, C12 = {:.4e}{}",
+                "{} state {:>3} {} P* = {:.4}: Phi = {:.4}, B = {:.4e} (affine {:.4e}, elastic branch {:.4e}) F0/a, C11 = {:.4e}, C22 = {:.4e}, C12 = {:.4e}{}{}",
                 d.display(),
                 s.index,
                 s.stage,
@@ -155,7 +176,9 @@ pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
                 s.loading.relaxed[1][1],
                 s.loading.relaxed[0][1],
                 s.probe_misfit
-                    .map_or(String::new(), |m| format!(", probe misfit {m:.2e}"))
+                    .map_or(String::new(), |m| format!(", probe misfit {m:.2e}")),
+                s.dynamic_probe_misfit
+                    .map_or(String::new(), |m| format!(", dynamic probe misfit {m:.2e}"))
             );
         }
         write_moduli(&d, &states)?;
@@ -178,7 +201,22 @@ pub fn state_moduli(dir: &Path, args: &ModuliArgs) -> Result<Vec<StateModuli>, R
         message: format!("state {index}: {message}"),
     };
     let mut out = Vec::new();
-    for row in &record.rows {
+    for &k in &args.states {
+        if k >= record.rows.len() {
+            return Err(RunError::Input {
+                path: dir.join("states.csv").display().to_string(),
+                message: format!(
+                    "--states: there is no state {k} (the run has {})",
+                    record.rows.len()
+                ),
+            });
+        }
+    }
+    let chosen = record
+        .rows
+        .iter()
+        .filter(|r| args.states.is_empty() || args.states.contains(&r.index));
+    for row in chosen {
         let t0 = Instant::now();
         let saved = load_state(dir, row.index)?;
         let load = Load::Isotropic {
@@ -203,26 +241,31 @@ pub fn state_moduli(dir: &Path, args: &ModuliArgs) -> Result<Vec<StateModuli>, R
             cell_moduli(&law, &packing, Branch::Loading).map_err(|e| fail(row.index, e))?;
         let elastic =
             cell_moduli(&law, &packing, Branch::Elastic).map_err(|e| fail(row.index, e))?;
-        let probe_misfit = if args.probe {
-            let tolerance = if args.refine > 0.0 {
-                args.refine
-            } else {
-                1e-10
-            };
-            match probe_moduli(&law, &packing, args.delta, tolerance) {
-                Ok(probe) => {
-                    let c = &loading.relaxed;
-                    let scale = c.iter().flatten().map(|v| v.abs()).fold(0.0, f64::max);
-                    let worst = (0..4)
-                        .map(|k| (probe[k / 2][k % 2] - c[k / 2][k % 2]).abs())
-                        .fold(0.0, f64::max);
-                    Some(worst / scale)
-                }
-                Err(_) => Some(f64::NAN),
+        let misfit = |probe: Result<[[f64; 2]; 2], String>| match probe {
+            Ok(probe) => {
+                let c = &loading.relaxed;
+                let scale = c.iter().flatten().map(|v| v.abs()).fold(0.0, f64::max);
+                let worst = (0..4)
+                    .map(|k| (probe[k / 2][k % 2] - c[k / 2][k % 2]).abs())
+                    .fold(0.0, f64::max);
+                worst / scale
             }
-        } else {
-            None
+            Err(_) => f64::NAN,
         };
+        let tolerance = if args.refine > 0.0 {
+            args.refine
+        } else {
+            1e-10
+        };
+        let probe_misfit = args
+            .probe
+            .then(|| misfit(probe_moduli(&law, &packing, args.delta, tolerance)));
+        let dynamics = record.config.dynamics;
+        let dynamic_probe_misfit = args.dynamic_probe.map(|delta| {
+            misfit(dynamic_probe_moduli(
+                &law, &dynamics, &packing, delta, 1e-9, 500.0,
+            ))
+        });
         out.push(StateModuli {
             index: row.index,
             stage: row.stage.clone(),
@@ -232,6 +275,7 @@ pub fn state_moduli(dir: &Path, args: &ModuliArgs) -> Result<Vec<StateModuli>, R
             loading,
             elastic,
             probe_misfit,
+            dynamic_probe_misfit,
             refined,
             refined_residual,
             floppy_modes: row.stability.map(|s| s.floppy_modes),

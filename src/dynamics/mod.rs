@@ -208,7 +208,18 @@ impl Integrator {
         drag: f64,
         n: u64,
     ) -> Result<(), DynamicsError> {
-        packing.strain_rate = [rate; 2];
+        self.run_at_strain_rates(packing, [rate; 2], drag, n)
+    }
+
+    /// As [`Integrator::run_at_strain_rate`], each edge at its own rate: `dL_k/dt = rates[k] L_k`.
+    pub fn run_at_strain_rates(
+        &mut self,
+        packing: &mut Packing,
+        rates: [f64; 2],
+        drag: f64,
+        n: u64,
+    ) -> Result<(), DynamicsError> {
+        packing.strain_rate = rates;
         match (self.law.has_rolling(), self.law.has_adhesion()) {
             (true, true) => self.run_with::<true, true, false, true>(packing, [0.0; 2], drag, n),
             (true, false) => self.run_with::<true, false, false, true>(packing, [0.0; 2], drag, n),

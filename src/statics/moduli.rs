@@ -22,14 +22,18 @@
 //! symmetric, solved by LU) and the **elastic** branch (it sticks: the springs' own stiffness, symmetric,
 //! solved by `L D L^T`). They differ only where such contacts exist; both are offered.
 //!
-//! The check is a strain probe ([`probe_moduli`]): the fixed cell strained by `+-delta` along each axis
+//! Two checks, by strain probes: [`probe_moduli`], the fixed cell strained by `+-delta` along each axis
 //! (the springs incremental from the state's, so they see the affine motion), Newton on the disks to a
-//! tight tolerance, and the central difference of the measured stress.
+//! tight tolerance, and the central difference of the measured stress; [`dynamic_probe_moduli`], the
+//! same strain imposed on the dynamics at a slow rate over one `T0`, then the fixed cell brought to
+//! equilibrium by the DEM (drag from the start: an elastic response does not depend on how its
+//! motion is damped).
 
 use super::assemble::StaticProblem;
 use super::linear::{LinearSolver, TangentSolver};
 use super::newton::{solve_increment, NewtonOutcome, NewtonParams};
-use crate::dynamics::{DynamicsParams, Integrator};
+use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
+use crate::equilibrium::{Equilibrator, Silent};
 use crate::model::law::Tangent;
 use crate::model::stress::pressure;
 use crate::model::{LawParams, Load, Packing};
@@ -130,6 +134,65 @@ pub fn probe_moduli(
                 ));
             }
             stress.push(stress_at_rest(law, &problem.packing_at(&q))?);
+        }
+        for (k, row) in c.iter_mut().enumerate() {
+            let diagonal = 3 * k;
+            row[l] = -(stress[0][diagonal] - stress[1][diagonal]) / (2.0 * delta);
+        }
+    }
+    Ok(c)
+}
+
+/// The moduli by a dynamic strain probe (module docs): each strain `+-delta e_l` reached at a constant
+/// rate over `T0`, then the fixed cell equilibrated by the dynamics to `tolerance` (relative to `F0`)
+/// within `max_time`; `C_kl` from the central difference of the stress.
+pub fn dynamic_probe_moduli(
+    law: &LawParams,
+    dynamics: &DynamicsParams,
+    packing: &Packing,
+    delta: f64,
+    tolerance: f64,
+    max_time: f64,
+) -> Result<[[f64; 2]; 2], String> {
+    let params = DynamicsParams {
+        drag_delay: 0.0,
+        ..*dynamics
+    };
+    let mut c = [[0.0; 2]; 2];
+    for l in 0..2 {
+        let mut stress = Vec::new();
+        for sign in [1.0, -1.0] {
+            let mut p = packing.clone();
+            p.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
+            p.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
+            let mut it = Integrator::new(*law, params, &mut p).map_err(|e| e.to_string())?;
+            let steps = (1.0 / it.dt).ceil() as u64;
+            let mut rates = [0.0; 2];
+            rates[l] = (1.0 + sign * delta).ln() / (steps as f64 * it.dt);
+            it.run_at_strain_rates(&mut p, rates, params.drag, steps)
+                .map_err(|e| e.to_string())?;
+            // The springs the ramp loaded go on into the relaxation.
+            it.store_history(&mut p);
+            p.strain_rate = [0.0; 2];
+            let report = DynamicEquilibrator {
+                law: *law,
+                params,
+                tolerance,
+                check_interval: 200,
+                max_time,
+            }
+            .equilibrate(&mut p, Load::FixedCell, &mut Silent)
+            .map_err(|e| e.to_string())?;
+            if !report.equilibrium {
+                return Err(format!(
+                    "dynamic strain probe {:+e} on axis {}: no equilibrium within {max_time} T0 \
+                     (residual {:.2e} F0)",
+                    sign * delta,
+                    l + 1,
+                    report.residuals.relative()
+                ));
+            }
+            stress.push(stress_at_rest(law, &p)?);
         }
         for (k, row) in c.iter_mut().enumerate() {
             let diagonal = 3 * k;
