@@ -10,6 +10,19 @@ use rand::RngExt;
 
 mod common;
 
+/// Every entry of `measured` within `tolerance` times the largest diagonal entry of `condensed`.
+fn assert_agree(condensed: &[[f64; 2]; 2], measured: &[[f64; 2]; 2], tolerance: f64, what: &str) {
+    let scale = condensed[0][0].abs().max(condensed[1][1].abs());
+    for k in 0..2 {
+        for l in 0..2 {
+            assert!(
+                (condensed[k][l] - measured[k][l]).abs() <= tolerance * scale,
+                "condensed {condensed:?}, {what} {measured:?}"
+            );
+        }
+    }
+}
+
 /// The bonded triangular crystal at the rest overlap `F0 / K_N` (no force in any bond): every bond a
 /// normal spring `K_N` and a tangential spring `K_T` of length `d`, three bonds per site of area
 /// `sqrt(3) d^2 / 2`, so `C_ijkl = (2 / sqrt 3) sum_bonds (K_N n_i n_j n_k n_l + K_T ...)`:
@@ -98,20 +111,7 @@ fn the_condensed_moduli_of_an_aggregate_are_those_of_a_strain_probe() {
     let p = aggregate(&law);
     let m = cell_moduli(&law, &p, Branch::Elastic).unwrap();
     let probe = probe_moduli(&law, &p, 1e-7, 1e-10).unwrap();
-    eprintln!(
-        "condensed {:?}, affine {:?}, probe {probe:?}",
-        m.relaxed, m.affine
-    );
-    let scale = m.relaxed[0][0].abs().max(m.relaxed[1][1].abs());
-    for k in 0..2 {
-        for l in 0..2 {
-            assert!(
-                (m.relaxed[k][l] - probe[k][l]).abs() <= 1e-3 * scale,
-                "condensed {:?}, probe {probe:?}",
-                m.relaxed
-            );
-        }
-    }
+    assert_agree(&m.relaxed, &probe, 1e-3, "static probe");
     // A loose structure bends: far softer than affine.
     assert!(bulk(&m.relaxed) < 0.5 * bulk(&m.affine), "{m:?}");
 }
@@ -122,16 +122,7 @@ fn the_condensed_moduli_are_those_of_a_strain_probe() {
     let p = disordered(&law);
     let m = cell_moduli(&law, &p, Branch::Elastic).unwrap();
     let probe = probe_moduli(&law, &p, 1e-7, 1e-10).unwrap();
-    let scale = m.relaxed[0][0].abs();
-    for k in 0..2 {
-        for l in 0..2 {
-            assert!(
-                (m.relaxed[k][l] - probe[k][l]).abs() <= 1e-3 * scale,
-                "condensed {:?}, probe {probe:?}",
-                m.relaxed
-            );
-        }
-    }
+    assert_agree(&m.relaxed, &probe, 1e-3, "static probe");
     // Nearly a lattice: nearly affine.
     assert!(
         (bulk(&m.relaxed) - bulk(&m.affine)).abs() <= 1e-6 * bulk(&m.affine),
@@ -148,14 +139,5 @@ fn the_dynamic_strain_probe_gives_the_condensed_moduli() {
     let m = cell_moduli(&law, &p, Branch::Elastic).unwrap();
     let dynamic =
         dynamic_probe_moduli(&law, &DynamicsParams::default(), &p, 1e-6, 1e-9, 200.0).unwrap();
-    let scale = m.relaxed[0][0].abs();
-    for k in 0..2 {
-        for l in 0..2 {
-            assert!(
-                (m.relaxed[k][l] - dynamic[k][l]).abs() <= 1e-3 * scale,
-                "condensed {:?}, dynamic probe {dynamic:?}",
-                m.relaxed
-            );
-        }
-    }
+    assert_agree(&m.relaxed, &dynamic, 1e-3, "dynamic probe");
 }

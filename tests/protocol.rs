@@ -116,7 +116,7 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
     );
     // Unloading from any saved state: state 3 (P* = 0.0237) down to 0.01 keeps Phi nearly constant.
     let unload = tempfile::tempdir().unwrap();
-    let u = run_unloading(dir.path(), 3, 0.01, None, unload.path(), &QUIET).unwrap();
+    let u = run_unloading(dir.path(), 3, 0.01, None, &[], unload.path(), &QUIET).unwrap();
     assert_eq!(u.rows.len(), 3);
     for r in &u.rows {
         assert!(
@@ -133,6 +133,7 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
         3,
         0.5,
         None,
+        &[],
         tempfile::tempdir().unwrap().path(),
         &QUIET,
     )

@@ -30,6 +30,9 @@ pub struct UnloadArgs {
     /// solves each elastic unloading step by Newton alone; `dynamic` or `fire`.
     #[arg(long, value_parser = ["static", "dynamic", "fire"])]
     pub solver: Option<String>,
+    /// Override a key of the run's config for the unloading ramp: --set section.key=value (repeatable).
+    #[arg(long)]
+    pub set: Vec<String>,
     #[command(flatten)]
     pub output: Output,
     #[command(flatten)]
@@ -51,6 +54,7 @@ pub fn execute(args: UnloadArgs) -> anyhow::Result<()> {
         state,
         args.to,
         solver,
+        &args.set,
         out,
         &run_options(&args.resume, &args.quiet),
     )
@@ -67,12 +71,14 @@ pub fn execute(args: UnloadArgs) -> anyhow::Result<()> {
 
 /// Start (or resume) an unloading ramp from state `state` of the run in `run_dir`, down to `to`, into
 /// `out` (the run's config, with `solver` as its `equilibrium.solver` if given; `protocol.steps_per_decade`
-/// sets the step). A resumed ramp keeps the config it was started with.
+/// sets the step), with the overrides `set` (`section.key=value`). A resumed ramp keeps the config it
+/// was started with, unless given new ones.
 pub fn run_unloading(
     run_dir: &Path,
     state: usize,
     to: f64,
     solver: Option<Solver>,
+    set: &[String],
     out: &Path,
     options: &RunOptions,
 ) -> Result<SampleSummary, RunError> {
@@ -84,6 +90,9 @@ pub fn run_unloading(
     }
     if let Some(solver) = solver {
         config.equilibrium.solver = solver;
+    }
+    if !set.is_empty() {
+        config = crate::io::config::Config::from_toml(&config.to_toml(), "the run's config", set)?;
     }
     if !out.join("checkpoint.json").exists() {
         let row = record.rows.get(state).ok_or_else(|| RunError::Input {

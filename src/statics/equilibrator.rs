@@ -83,6 +83,14 @@ pub enum RelaxationMasses {
 pub struct StaticParams {
     /// Newton iterations per try.
     pub newton_iterations: usize,
+    /// A Newton try ends after this many consecutive iterations whose line search found no decrease.
+    /// The default, 8, lets the damping rise to its limit first (as many failures as that takes); 2
+    /// hands a snap-through (adhesive contacts at their pull-off) to the relaxation at once. Measured
+    /// (validation/static-linear.md): on the unloading ramp 13.3 -> 0.01 at N = 1400, 2 gave the same
+    /// states twice as fast; on the consolidation ramp at N = 400 it moved the static curve by up to
+    /// 0.033 in Phi (a Newton try that would have converged after more damping collapses instead), so
+    /// it is not the default.
+    pub failed_searches: usize,
     /// Largest change of one degree of freedom per Newton iteration (units of `a`, radians, strain).
     pub max_step: f64,
     /// Pairs up to this gap beyond the interaction range enter an increment's pair list (units of `a`).
@@ -132,6 +140,7 @@ impl StaticParams {
     /// Check every value (keys relative to `[statics]`).
     pub fn validate(&self) -> Result<(), InvalidParameter> {
         at_least_one("newton_iterations", self.newton_iterations as f64)?;
+        at_least_one("failed_searches", self.failed_searches as f64)?;
         for (key, value) in [
             ("max_step", self.max_step),
             ("margin", self.margin),
@@ -159,6 +168,7 @@ impl Default for StaticParams {
     fn default() -> Self {
         StaticParams {
             newton_iterations: 10,
+            failed_searches: 8,
             max_step: 1e-3,
             margin: 0.02,
             relaxation: Relaxation::Dynamic,
@@ -225,6 +235,7 @@ impl StaticEquilibrator {
         NewtonParams {
             max_iterations: self.params.newton_iterations,
             max_step: self.params.max_step,
+            failed_searches: self.params.failed_searches,
             ..NewtonParams::default()
         }
     }

@@ -47,6 +47,12 @@ pub struct NewtonParams {
     pub consistent_below: f64,
     /// The factorisation of each step ([`super::linear`]).
     pub linear: LinearSolver,
+    /// Consecutive iterations whose line search finds no decrease before the run is called stalled
+    /// (each raises the damping a hundredfold; the run stalls anyway when it passes `1e6`). A caller
+    /// with a fallback (the equilibrator's relaxation) gives up early: at a snap-through (adhesive
+    /// contacts reaching their pull-off) no damping finds a decrease, and the escalation only costs
+    /// factorisations.
+    pub failed_searches: usize,
 }
 
 impl Default for NewtonParams {
@@ -58,6 +64,7 @@ impl Default for NewtonParams {
             regularisation: 1e-12,
             consistent_below: f64::INFINITY,
             linear: LinearSolver::Ldlt,
+            failed_searches: usize::MAX,
         }
     }
 }
@@ -220,6 +227,7 @@ fn iterate(
         }
         w
     };
+    let mut failures = 0;
     for iteration in 0..params.max_iterations {
         if relative < tolerance {
             return (
@@ -273,6 +281,11 @@ fn iterate(
             }
             t *= 0.5;
         }
+        if accepted.is_some() {
+            failures = 0;
+        } else {
+            failures += 1;
+        }
         match accepted {
             Some((trial, e)) => {
                 q = trial;
@@ -284,7 +297,9 @@ fn iterate(
                     lambda * 10.0
                 };
             }
-            None if lambda < 1e6 => lambda = (lambda * 100.0).max(1e-6),
+            None if lambda < 1e6 && failures < params.failed_searches => {
+                lambda = (lambda * 100.0).max(1e-6)
+            }
             None => {
                 let reason =
                     "no step along the regularised Newton direction decreases |R|".to_string();
