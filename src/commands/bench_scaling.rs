@@ -43,7 +43,7 @@ pub struct BenchScalingArgs {
 /// `cohpack bench-scaling`: read the estimates, write the report and print its tables.
 pub fn execute(args: BenchScalingArgs) -> anyhow::Result<()> {
     let scalings = collect(&args.criterion)?;
-    let header = scaling_header(&args.conditions);
+    let header = scaling_header(&args.conditions, &args.out);
     write_report(&scalings, &args.out, &header)?;
     print!("{}", markdown(&scalings, ""));
     println!("wrote {}.{{md,csv,svg,png}}", args.out.display());
@@ -51,7 +51,10 @@ pub fn execute(args: BenchScalingArgs) -> anyhow::Result<()> {
 }
 
 /// The header of `validation/scaling.md`: what measured it, on what.
-fn scaling_header(conditions: &str) -> String {
+fn scaling_header(conditions: &str, stem: &Path) -> String {
+    let name = stem
+        .file_name()
+        .map_or("scaling".into(), |n| n.to_string_lossy().to_string());
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|c| {
@@ -65,7 +68,7 @@ fn scaling_header(conditions: &str) -> String {
     format!(
         "# Cost against N (scaling bench)\n\n\
          Measured by `RAYON_NUM_THREADS=1 cargo bench --bench scaling`, report by \
-         `cohpack bench-scaling` (this file, scaling.csv, scaling.svg/.png).\n\n\
+         `cohpack bench-scaling` (this file, {name}.csv, {name}.svg/.png).\n\n\
          Machine: {cpu}, {cores} cores, {conditions}. Virtual machines' times are noisy, by \
          up to tens of per cent, and the exponents' errors combine the scatter about \
          the fit with criterion's 95 % intervals (src/commands/bench_scaling.rs). Criterion settings are short \
