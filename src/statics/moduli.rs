@@ -1,4 +1,5 @@
-//! Elastic moduli of an equilibrium state: the stiffness of the periodic cell's two strains.
+//! Elastic moduli of an equilibrium state: the stiffness of the periodic cell's two strains
+//! (docs/MODEL.md section 8, "Elastic moduli").
 //!
 //! The cell of the model is rectangular, `L_k = L_k^ref (1 + eps_k)`, and its two strains are degrees
 //! of freedom of the static problem ([`super::assemble`]). Their row of the residual is
