@@ -141,3 +141,31 @@ fn the_dynamic_strain_probe_gives_the_condensed_moduli() {
         dynamic_probe_moduli(&law, &DynamicsParams::default(), &p, 1e-6, 1e-9, 200.0).unwrap();
     assert_agree(&m.relaxed, &dynamic, 1e-3, "dynamic probe");
 }
+
+/// The triangular lattice is isotropic: `C66 = (C11 - C12) / 2`, the disks' rotations taking up the
+/// rotation part of the simple shear. The virial stress of the static problem is the dynamics' stress.
+#[test]
+fn the_bonded_crystal_has_the_isotropic_shear_modulus() {
+    use cohpack::statics::moduli::{probe_shear_modulus, stress_at_rest};
+    for ratio in [1.0, 0.5] {
+        let mut law = LawParams::paper(0.005);
+        law.tangential_stiffness = ratio * law.normal_stiffness;
+        let p = disordered(&law);
+        let m = cell_moduli(&law, &p, Branch::Elastic).unwrap();
+        let g = probe_shear_modulus(&law, &p, 1e-7, 1e-10).unwrap();
+        let isotropic = 0.5 * (m.relaxed[0][0] - m.relaxed[0][1]);
+        assert!(
+            (g - isotropic).abs() <= 1e-3 * isotropic,
+            "C66 {g} against (C11 - C12) / 2 = {isotropic} ({m:?})"
+        );
+        let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
+        let virial = problem.virial_stress(&vec![0.0; problem.dofs()]);
+        let dynamic = stress_at_rest(&law, &p).unwrap();
+        for k in 0..4 {
+            assert!(
+                (virial[k] - dynamic[k]).abs() <= 1e-9 * (1.0 + dynamic[k].abs()),
+                "{virial:?} {dynamic:?}"
+            );
+        }
+    }
+}

@@ -20,9 +20,13 @@ fn aggregated(law: &LawParams) -> Packing {
 }
 
 fn check_stiffness(law: LawParams, load: Load, seed: u64) {
+    check_stiffness_of(law, seed, |p| StaticProblem::new(law, load, p, 0.05));
+}
+
+fn check_stiffness_of(law: LawParams, seed: u64, make: impl Fn(&Packing) -> StaticProblem) {
     let p = aggregated(&law);
     assert!(p.contacts.len() > 20);
-    let problem = StaticProblem::new(law, load, &p, 0.05);
+    let problem = make(&p);
     let n = problem.dofs();
     let mut rng = rand_pcg::Pcg64::new(seed as u128, 9);
     let q: Vec<f64> = (0..n).map(|_| rng.random_range(-1e-6..1e-6)).collect();
@@ -63,6 +67,17 @@ fn the_stiffness_is_the_jacobian_of_the_residual_under_imposed_stress() {
 #[test]
 fn the_stiffness_is_the_jacobian_of_the_residual_at_fixed_cell_without_rolling() {
     check_stiffness(LawParams::paper(0.0), Load::FixedCell, 2);
+}
+
+#[test]
+fn the_stiffness_is_the_jacobian_of_the_residual_under_an_imposed_strain_and_shear() {
+    let law = LawParams::paper(0.005);
+    check_stiffness_of(law, 6, |p| {
+        StaticProblem::with_cell_strain(law, p, [2e-5, -1e-5], 0.05)
+    });
+    check_stiffness_of(law, 7, |p| {
+        StaticProblem::with_cell_shear(law, p, 3e-5, 0.05)
+    });
 }
 
 #[test]

@@ -5,8 +5,9 @@
 //! Each state is first refined by Newton at its `P*` to `--refine` (a precise equilibrium: the
 //! moduli are derivatives at an equilibrium), then condensed; with `--probe` each is also checked by
 //! the strain probe (`+-delta` on each axis, Newton to the refine tolerance). Writes `DIR/moduli.csv`
-//! and the figure `DIR/moduli.svg/.png` (the relaxed and affine bulk moduli and `C11`, `C22` against
-//! `P*` in log-log, loading and unloading states apart).
+//! and the figure `DIR/moduli.svg/.png` (the relaxed and affine bulk moduli, `C11`, `C22` and `C66`
+//! against `P*` in log-log, loading and unloading states apart). `C66` comes from the static shear
+//! probe (the periodic images sheared by `+-delta`), the cell having no shear degree of freedom.
 
 use crate::commands::RunDir;
 use crate::io::figures::{Curve, Plot, Style};
@@ -15,7 +16,7 @@ use crate::io::table::write_csv;
 use crate::model::Load;
 use crate::statics::assemble::StaticProblem;
 use crate::statics::moduli::{
-    bulk, cell_moduli, dynamic_probe_moduli, probe_moduli, Branch, CellModuli,
+    bulk, cell_moduli, dynamic_probe_moduli, probe_moduli, probe_shear_modulus, Branch, CellModuli,
 };
 use crate::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
 use anyhow::Context;
@@ -49,7 +50,7 @@ pub struct ModuliArgs {
 }
 
 /// Columns of `moduli.csv` (the relaxed moduli on the loading branch first; units of `F0/a`).
-pub const MODULI_COLUMNS: [&str; 25] = [
+pub const MODULI_COLUMNS: [&str; 27] = [
     "index",
     "stage",
     "p_star",
@@ -60,6 +61,8 @@ pub const MODULI_COLUMNS: [&str; 25] = [
     "c12",
     "c21",
     "bulk",
+    "c66",
+    "shear",
     "c11_affine",
     "c22_affine",
     "c12_affine",
@@ -87,6 +90,8 @@ pub struct StateModuli {
     pub z: f64,
     pub loading: CellModuli,
     pub elastic: CellModuli,
+    /// The shear modulus by the static shear probe (NaN: its Newton did not converge).
+    pub c66: f64,
     /// Largest `|C_probe - C|` over the four entries, relative to the largest `|C|`.
     pub probe_misfit: Option<f64>,
     /// The same for the dynamic probe.
@@ -117,6 +122,8 @@ impl StateModuli {
             e(c[0][1]),
             e(c[1][0]),
             e(bulk(c)),
+            e(self.c66),
+            e(isotropic_shear(c, self.c66)),
             e(a[0][0]),
             e(a[1][1]),
             e(a[0][1]),
@@ -136,6 +143,13 @@ impl StateModuli {
             format!("{:.3}", self.wall_s),
         ]
     }
+}
+
+/// The isotropic shear modulus of a 2D modulus matrix and its `C66`:
+/// `((C11 + C22) / 2 - (C12 + C21) / 2) / 4 + C66 / 2` (the mean of the pure-shear stiffnesses over
+/// the directions; `mu` itself for an isotropic medium).
+pub fn isotropic_shear(c: &[[f64; 2]; 2], c66: f64) -> f64 {
+    0.25 * (0.5 * (c[0][0] + c[1][1]) - 0.5 * (c[0][1] + c[1][0])) + 0.5 * c66
 }
 
 /// `cohpack moduli`: the moduli of every state of a run (or of each sample of an ensemble).
@@ -163,7 +177,7 @@ pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
             .with_context(|| format!("moduli of the states of {}", d.display()))?;
         for s in &states {
             println!(
-                "{} state {:>3} {} P* = {:.4}: Phi = {:.4}, B = {:.4e} (affine {:.4e}, elastic branch {:.4e}) F0/a, C11 = {:.4e}, C22 = {:.4e}, C12 = {:.4e}{}{}",
+                "{} state {:>3} {} P* = {:.4}: Phi = {:.4}, B = {:.4e} (affine {:.4e}, elastic branch {:.4e}) F0/a, C11 = {:.4e}, C22 = {:.4e}, C12 = {:.4e}, C66 = {:.4e}{}{}",
                 d.display(),
                 s.index,
                 s.stage,
@@ -175,6 +189,7 @@ pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
                 s.loading.relaxed[0][0],
                 s.loading.relaxed[1][1],
                 s.loading.relaxed[0][1],
+                s.c66,
                 s.probe_misfit
                     .map_or(String::new(), |m| format!(", probe misfit {m:.2e}")),
                 s.dynamic_probe_misfit
@@ -257,6 +272,7 @@ pub fn state_moduli(dir: &Path, args: &ModuliArgs) -> Result<Vec<StateModuli>, R
         } else {
             1e-10
         };
+        let c66 = probe_shear_modulus(&law, &packing, args.delta, tolerance).unwrap_or(f64::NAN);
         let probe_misfit = args
             .probe
             .then(|| misfit(probe_moduli(&law, &packing, args.delta, tolerance)));
@@ -274,6 +290,7 @@ pub fn state_moduli(dir: &Path, args: &ModuliArgs) -> Result<Vec<StateModuli>, R
             z: row.z,
             loading,
             elastic,
+            c66,
             probe_misfit,
             dynamic_probe_misfit,
             refined,
@@ -312,6 +329,7 @@ pub fn write_moduli(dir: &Path, states: &[StateModuli]) -> anyhow::Result<()> {
             ("B affine", of(&|s| bulk(&s.loading.affine)), 1),
             ("C11 relaxed", of(&|s| s.loading.relaxed[0][0]), 2),
             ("C22 relaxed", of(&|s| s.loading.relaxed[1][1]), 3),
+            ("C66 (shear probe)", of(&|s| s.c66), 4),
         ];
         for (label, points, color) in series {
             if !points.is_empty() {

@@ -50,6 +50,9 @@ pub struct StaticProblem {
     /// branch vectors are `l = D w` with `D = diag(1 + strain)`, and the springs advance by the affine
     /// motion as by any other.
     imposed_strain: [f64; 2],
+    /// Simple shear of the periodic images imposed on a fixed cell (zero unless
+    /// [`StaticProblem::with_cell_shear`]): `l_x = (1 + strain_1) w_x + shear w_y`.
+    imposed_shear: f64,
 }
 
 /// Residual (and optionally the stiffness) at one point.
@@ -101,6 +104,7 @@ impl StaticProblem {
             pairs,
             margin,
             imposed_strain: [0.0; 2],
+            imposed_shear: 0.0,
         }
     }
 
@@ -115,6 +119,63 @@ impl StaticProblem {
         let mut problem = StaticProblem::new(law, Load::FixedCell, reference, margin);
         problem.imposed_strain = strain;
         problem
+    }
+
+    /// A fixed cell under the simple shear `shear` of its periodic images from the reference packing
+    /// (`x -> x + shear y` for the whole periodic system, the image above shifted by `shear L_2`): the
+    /// disks free, the springs incremental from the reference's (a shear probe). Only residuals and
+    /// the disks' stiffness are defined for it ([`StaticProblem::virial_stress`] measures the stress):
+    /// [`StaticProblem::packing_at`] cannot write a sheared cell.
+    pub fn with_cell_shear(law: LawParams, reference: &Packing, shear: f64, margin: f64) -> Self {
+        let mut problem = StaticProblem::new(law, Load::FixedCell, reference, margin);
+        problem.imposed_shear = shear;
+        problem
+    }
+
+    /// The stress `sum_pairs F (x) l / A` of the pairs at `q` (`[s11, s12, s21, s22]`, compressive
+    /// positive, `F` the force on `j`), in the deformed cell: the contact part of the dynamics'
+    /// stress tensor of a packing at rest.
+    pub fn virial_stress(&self, q: &[f64]) -> [f64; 4] {
+        let (stretch, shear) = self.deformation(q);
+        let radius = &self.reference.grains.radius;
+        let mut s = [0.0; 4];
+        for pair in &self.pairs {
+            let (i, j) = (pair.i, pair.j);
+            let w = [
+                pair.l_ref[0] + q[3 * j] - q[3 * i],
+                pair.l_ref[1] + q[3 * j + 1] - q[3 * i + 1],
+            ];
+            let l = [stretch[0] * w[0] + shear * w[1], stretch[1] * w[1]];
+            if let Some(r) = pair_response(
+                &self.law,
+                l,
+                pair.l_ref,
+                [radius[i], radius[j]],
+                [q[3 * i + 2], q[3 * j + 2]],
+                pair.history_ref,
+                Tangent::Consistent,
+            ) {
+                let f = r.force;
+                s[0] += f[0] * l[0];
+                s[1] += f[0] * l[1];
+                s[2] += f[1] * l[0];
+                s[3] += f[1] * l[1];
+            }
+        }
+        let l = self.reference.cell.lengths;
+        let area = l[0] * l[1] * stretch[0] * stretch[1];
+        s.map(|v| v / area)
+    }
+
+    /// The cell's stretch `1 + eps_k` and the imposed shear at `q`.
+    fn deformation(&self, q: &[f64]) -> ([f64; 2], f64) {
+        let n = self.reference.len();
+        let eps = if self.has_cell_dofs() {
+            [q[3 * n], q[3 * n + 1]]
+        } else {
+            self.imposed_strain
+        };
+        ([1.0 + eps[0], 1.0 + eps[1]], self.imposed_shear)
     }
 
     /// Does the load control the cell (two strain degrees of freedom)?
@@ -186,12 +247,7 @@ impl StaticProblem {
     pub fn evaluate_with(&self, q: &[f64], with_stiffness: bool, tangent: Tangent) -> Evaluation {
         let n = self.reference.len();
         let cell = self.has_cell_dofs();
-        let eps = if cell {
-            [q[3 * n], q[3 * n + 1]]
-        } else {
-            self.imposed_strain
-        };
-        let stretch = [1.0 + eps[0], 1.0 + eps[1]];
+        let (stretch, shear) = self.deformation(q);
         let mut residual = vec![0.0; self.dofs()];
         let mut stiffness = Vec::new();
         let mut contacts = Vec::new();
@@ -202,7 +258,7 @@ impl StaticProblem {
                 pair.l_ref[0] + q[3 * j] - q[3 * i],
                 pair.l_ref[1] + q[3 * j + 1] - q[3 * i + 1],
             ];
-            let l = [stretch[0] * w[0], stretch[1] * w[1]];
+            let l = [stretch[0] * w[0] + shear * w[1], stretch[1] * w[1]];
             let (_, local) = self.local_dofs(i, j);
             let Some(r) = pair_response(
                 &self.law,
@@ -245,8 +301,10 @@ impl StaticProblem {
             let mut g = [[0.0; 4]; 8];
             for a in 0..4 {
                 for b in 0..2 {
-                    g[b][a] = -jac[a][b] * stretch[b];
-                    g[3 + b][a] = jac[a][b] * stretch[b];
+                    // dl / dw: the stretch, and the shear's dl_x / dw_y.
+                    let dl = jac[a][b] * stretch[b] + if b == 1 { jac[a][0] * shear } else { 0.0 };
+                    g[b][a] = -dl;
+                    g[3 + b][a] = dl;
                     g[6 + b][a] = jac[a][b] * w[b];
                 }
                 g[2][a] = jac[a][2];

@@ -16,7 +16,8 @@
 //!
 //! `C11`, `C22` (axial) and `C12`, `C21` (cross) are reported; the 2D bulk modulus of the relaxed cell is
 //! `B = (C11 + C12 + C21 + C22) / 4` (`dP = -B d(ln A)` under `eps_1 = eps_2`). The model's cell has no
-//! shear degree of freedom, so there is no `C66` here.
+//! shear degree of freedom: the shear modulus `C66` comes from a shear probe ([`probe_shear_modulus`],
+//! the periodic images sheared at a fixed cell, [`StaticProblem::with_cell_shear`]).
 //!
 //! A contact whose tangential force (or rolling moment) sits at its cap has two tangents: the **loading**
 //! branch (it slides on: the consistent tangent of [`crate::model::law::Tangent::Consistent`], not
@@ -201,4 +202,33 @@ pub fn dynamic_probe_moduli(
         }
     }
     Ok(c)
+}
+
+/// The shear modulus `C66 = d tau / d gamma` by a static shear probe: the periodic images sheared by
+/// `+-delta` (`x -> x + gamma y`, [`StaticProblem::with_cell_shear`]) at a fixed cell, Newton on the
+/// disks to `tolerance`, and the central difference of the shear stress `tau = -(s12 + s21) / 2`
+/// (tensile positive). The cell's two strains have no shear among them, so this probe is the only
+/// route to `C66`.
+pub fn probe_shear_modulus(
+    law: &LawParams,
+    packing: &Packing,
+    delta: f64,
+    tolerance: f64,
+) -> Result<f64, String> {
+    let mut tau = Vec::new();
+    for sign in [1.0, -1.0] {
+        let problem = StaticProblem::with_cell_shear(*law, packing, sign * delta, 0.05);
+        let (q, report) = solve_increment(&problem, tolerance, &NewtonParams::default());
+        if report.outcome != NewtonOutcome::Converged {
+            return Err(format!(
+                "shear probe {:+e}: Newton {} at {:.2e} F0",
+                sign * delta,
+                report.outcome,
+                report.relative_residual
+            ));
+        }
+        let s = problem.virial_stress(&q);
+        tau.push(-0.5 * (s[1] + s[2]));
+    }
+    Ok((tau[0] - tau[1]) / (2.0 * delta))
 }
