@@ -24,7 +24,7 @@
 //! external-load term `dQ_1/d eps_2 = dQ_2/d eps_1 = -sigma_ext A_ref`). On the sliding branch it is not
 //! symmetric.
 
-use crate::model::law::{pair_response, ContactHistory, LawParams, Tangent};
+use crate::model::law::{pair_response, ContactHistory, LawParams, PairResponse, Tangent};
 use crate::model::neighbors::candidate_pairs;
 use crate::model::{Contact, Load, Packing};
 use faer::sparse::{Pair, SparseColMat, Triplet};
@@ -136,25 +136,11 @@ impl StaticProblem {
     /// positive, `F` the force on `j`), in the deformed cell: the contact part of the dynamics'
     /// stress tensor of a packing at rest.
     pub fn virial_stress(&self, q: &[f64]) -> [f64; 4] {
-        let (stretch, shear) = self.deformation(q);
-        let radius = &self.reference.grains.radius;
+        let deformation = self.deformation(q);
         let mut s = [0.0; 4];
         for pair in &self.pairs {
-            let (i, j) = (pair.i, pair.j);
-            let w = [
-                pair.l_ref[0] + q[3 * j] - q[3 * i],
-                pair.l_ref[1] + q[3 * j + 1] - q[3 * i + 1],
-            ];
-            let l = [stretch[0] * w[0] + shear * w[1], stretch[1] * w[1]];
-            if let Some(r) = pair_response(
-                &self.law,
-                l,
-                pair.l_ref,
-                [radius[i], radius[j]],
-                [q[3 * i + 2], q[3 * j + 2]],
-                pair.history_ref,
-                Tangent::Consistent,
-            ) {
+            let (_, l, response) = self.pair_at(pair, q, deformation, Tangent::Consistent);
+            if let Some(r) = response {
                 let f = r.force;
                 s[0] += f[0] * l[0];
                 s[1] += f[0] * l[1];
@@ -162,9 +148,38 @@ impl StaticProblem {
                 s[3] += f[1] * l[1];
             }
         }
+        let stretch = deformation.0;
         let l = self.reference.cell.lengths;
         let area = l[0] * l[1] * stretch[0] * stretch[1];
         s.map(|v| v / area)
+    }
+
+    /// One pair at `q` under the deformation `(stretch, shear)`: `w = l_ref + u_j - u_i`, the branch
+    /// vector `l`, and the law's response (`None` beyond the interaction range).
+    fn pair_at(
+        &self,
+        pair: &StaticPair,
+        q: &[f64],
+        (stretch, shear): ([f64; 2], f64),
+        tangent: Tangent,
+    ) -> ([f64; 2], [f64; 2], Option<PairResponse>) {
+        let (i, j) = (pair.i, pair.j);
+        let w = [
+            pair.l_ref[0] + q[3 * j] - q[3 * i],
+            pair.l_ref[1] + q[3 * j + 1] - q[3 * i + 1],
+        ];
+        let l = [stretch[0] * w[0] + shear * w[1], stretch[1] * w[1]];
+        let radius = &self.reference.grains.radius;
+        let response = pair_response(
+            &self.law,
+            l,
+            pair.l_ref,
+            [radius[i], radius[j]],
+            [q[3 * i + 2], q[3 * j + 2]],
+            pair.history_ref,
+            tangent,
+        );
+        (w, l, response)
     }
 
     /// The cell's stretch `1 + eps_k` and the imposed shear at `q`.
@@ -247,28 +262,16 @@ impl StaticProblem {
     pub fn evaluate_with(&self, q: &[f64], with_stiffness: bool, tangent: Tangent) -> Evaluation {
         let n = self.reference.len();
         let cell = self.has_cell_dofs();
-        let (stretch, shear) = self.deformation(q);
+        let deformation = self.deformation(q);
+        let (stretch, shear) = deformation;
         let mut residual = vec![0.0; self.dofs()];
         let mut stiffness = Vec::new();
         let mut contacts = Vec::new();
-        let radius = &self.reference.grains.radius;
         for pair in &self.pairs {
             let (i, j) = (pair.i, pair.j);
-            let w = [
-                pair.l_ref[0] + q[3 * j] - q[3 * i],
-                pair.l_ref[1] + q[3 * j + 1] - q[3 * i + 1],
-            ];
-            let l = [stretch[0] * w[0] + shear * w[1], stretch[1] * w[1]];
+            let (w, _, response) = self.pair_at(pair, q, deformation, tangent);
             let (_, local) = self.local_dofs(i, j);
-            let Some(r) = pair_response(
-                &self.law,
-                l,
-                pair.l_ref,
-                [radius[i], radius[j]],
-                [q[3 * i + 2], q[3 * j + 2]],
-                pair.history_ref,
-                tangent,
-            ) else {
+            let Some(r) = response else {
                 if with_stiffness {
                     stiffness.extend(std::iter::repeat_n(0.0, local * local));
                 }
