@@ -121,21 +121,32 @@ pub fn probe_moduli(
     delta: f64,
     tolerance: f64,
 ) -> Result<[[f64; 2]; 2], String> {
+    central_difference(delta, |strain| {
+        let problem = StaticProblem::with_cell_strain(*law, packing, strain, 0.05);
+        let (q, report) = solve_increment(&problem, tolerance, &NewtonParams::default());
+        if report.outcome != NewtonOutcome::Converged {
+            return Err(format!(
+                "strain probe {strain:?}: Newton {} at {:.2e} F0",
+                report.outcome, report.relative_residual
+            ));
+        }
+        stress_at_rest(law, &problem.packing_at(&q))
+    })
+}
+
+/// `C_kl = -(sigma_kk(+delta e_l) - sigma_kk(-delta e_l)) / (2 delta)` from the stress that
+/// `stress_under` measures under each cell strain.
+fn central_difference(
+    delta: f64,
+    mut stress_under: impl FnMut([f64; 2]) -> Result<[f64; 4], String>,
+) -> Result<[[f64; 2]; 2], String> {
     let mut c = [[0.0; 2]; 2];
     for l in 0..2 {
         let mut stress = Vec::new();
         for sign in [1.0, -1.0] {
             let mut strain = [0.0; 2];
             strain[l] = sign * delta;
-            let problem = StaticProblem::with_cell_strain(*law, packing, strain, 0.05);
-            let (q, report) = solve_increment(&problem, tolerance, &NewtonParams::default());
-            if report.outcome != NewtonOutcome::Converged {
-                return Err(format!(
-                    "strain probe {strain:?}: Newton {} at {:.2e} F0",
-                    report.outcome, report.relative_residual
-                ));
-            }
-            stress.push(stress_at_rest(law, &problem.packing_at(&q))?);
+            stress.push(stress_under(strain)?);
         }
         for (k, row) in c.iter_mut().enumerate() {
             let diagonal = 3 * k;
@@ -160,48 +171,36 @@ pub fn dynamic_probe_moduli(
         drag_delay: 0.0,
         ..*dynamics
     };
-    let mut c = [[0.0; 2]; 2];
-    for l in 0..2 {
-        let mut stress = Vec::new();
-        for sign in [1.0, -1.0] {
-            let mut p = packing.clone();
-            p.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
-            p.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
-            let mut it = Integrator::new(*law, params, &mut p).map_err(|e| e.to_string())?;
-            let steps = (1.0 / it.dt).ceil() as u64;
-            let mut rates = [0.0; 2];
-            rates[l] = (1.0 + sign * delta).ln() / (steps as f64 * it.dt);
-            it.run_at_strain_rates(&mut p, rates, params.drag, steps)
-                .map_err(|e| e.to_string())?;
-            // The springs the ramp loaded go on into the relaxation.
-            it.store_history(&mut p);
-            p.strain_rate = [0.0; 2];
-            let report = DynamicEquilibrator {
-                law: *law,
-                params,
-                tolerance,
-                check_interval: 200,
-                max_time,
-            }
-            .equilibrate(&mut p, Load::FixedCell, &mut Silent)
+    central_difference(delta, |strain| {
+        let mut p = packing.clone();
+        p.velocity.iter_mut().for_each(|v| *v = [0.0; 2]);
+        p.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
+        let mut it = Integrator::new(*law, params, &mut p).map_err(|e| e.to_string())?;
+        let steps = (1.0 / it.dt).ceil() as u64;
+        let rates = strain.map(|e| (1.0 + e).ln() / (steps as f64 * it.dt));
+        it.run_at_strain_rates(&mut p, rates, params.drag, steps)
             .map_err(|e| e.to_string())?;
-            if !report.equilibrium {
-                return Err(format!(
-                    "dynamic strain probe {:+e} on axis {}: no equilibrium within {max_time} T0 \
-                     (residual {:.2e} F0)",
-                    sign * delta,
-                    l + 1,
-                    report.residuals.relative()
-                ));
-            }
-            stress.push(stress_at_rest(law, &p)?);
+        // The springs the ramp loaded go on into the relaxation.
+        it.store_history(&mut p);
+        p.strain_rate = [0.0; 2];
+        let report = DynamicEquilibrator {
+            law: *law,
+            params,
+            tolerance,
+            check_interval: 200,
+            max_time,
         }
-        for (k, row) in c.iter_mut().enumerate() {
-            let diagonal = 3 * k;
-            row[l] = -(stress[0][diagonal] - stress[1][diagonal]) / (2.0 * delta);
+        .equilibrate(&mut p, Load::FixedCell, &mut Silent)
+        .map_err(|e| e.to_string())?;
+        if !report.equilibrium {
+            return Err(format!(
+                "dynamic strain probe {strain:?}: no equilibrium within {max_time} T0 \
+                 (residual {:.2e} F0)",
+                report.residuals.relative()
+            ));
         }
-    }
-    Ok(c)
+        stress_at_rest(law, &p)
+    })
 }
 
 /// The shear modulus `C66 = d tau / d gamma` by a static shear probe: the periodic images sheared by
