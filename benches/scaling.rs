@@ -44,7 +44,7 @@ use cohpack::statics::assemble::StaticProblem;
 use cohpack::statics::fire::{FireEquilibrator, FireParams};
 use cohpack::statics::limit::{limit_load, LimitLoad};
 use cohpack::statics::linear::{LinearSolver, TangentSolver};
-use cohpack::statics::newton::{solve_increment, NewtonParams};
+use cohpack::statics::newton::{marquardt_damping, solve_increment, NewtonParams};
 use common::load;
 use criterion::{
     criterion_group, criterion_main, BatchSize, BenchmarkGroup, BenchmarkId, Criterion, Throughput,
@@ -90,19 +90,11 @@ fn bench_force(group: &mut Group, id: &str, law: LawParams, packing: &Packing) {
     });
 }
 
-/// Marquardt's damping of `statics::newton`: `lambda |K_kk|` for every unknown, floored.
+/// Marquardt's damping of `statics::newton` for the stiffness `stiffness`.
 fn newton_damping(problem: &StaticProblem, stiffness: &[f64], lambda: f64) -> Vec<f64> {
     let mut damping = vec![0.0; problem.dofs()];
-    for (p, v) in problem.pattern().iter().zip(stiffness) {
-        if p.row == p.col {
-            damping[p.row] += v;
-        }
-    }
-    let floor = 1e-12 * damping.iter().map(|d| d.abs()).fold(0.0, f64::max);
+    marquardt_damping(&problem.pattern(), stiffness, lambda, &mut damping);
     damping
-        .iter()
-        .map(|d| lambda * d.abs().max(floor))
-        .collect()
 }
 
 /// The disks' block of the tangent at `q = 0`, with disk 0 pinned and the diagonal damped by

@@ -651,13 +651,8 @@ mod linear {
     /// Marquardt's damping as Newton sets it.
     fn damping(problem: &StaticProblem, stiffness: &[f64], lambda: f64) -> Vec<f64> {
         let mut d = vec![0.0; problem.dofs()];
-        for (p, v) in problem.pattern().iter().zip(stiffness) {
-            if p.row == p.col {
-                d[p.row] += v;
-            }
-        }
-        let floor = 1e-12 * d.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        d.iter().map(|x| lambda * x.abs().max(floor)).collect()
+        cohpack::statics::newton::marquardt_damping(&problem.pattern(), stiffness, lambda, &mut d);
+        d
     }
 
     /// Solve the step at a random `q` of amplitude `amplitude` (contacts slide: the tangent is not

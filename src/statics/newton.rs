@@ -151,6 +151,27 @@ fn merit(problem: &StaticProblem, q: &[f64], r: &[f64]) -> f64 {
     sum
 }
 
+/// Marquardt's damping `lambda |K_kk|` of every unknown (floored at 1e-12 of the largest diagonal
+/// stiffness, so that a free unknown is still damped) into `damping`, from the stiffness values
+/// aligned with `pattern`.
+pub fn marquardt_damping(
+    pattern: &[faer::sparse::Pair<usize, usize>],
+    stiffness: &[f64],
+    lambda: f64,
+    damping: &mut [f64],
+) {
+    damping.iter_mut().for_each(|d| *d = 0.0);
+    for (p, v) in pattern.iter().zip(stiffness) {
+        if p.row == p.col {
+            damping[p.row] += v;
+        }
+    }
+    let floor = 1e-12 * damping.iter().map(|d| d.abs()).fold(0.0, f64::max).max(1.0);
+    damping
+        .iter_mut()
+        .for_each(|d| *d = lambda * d.abs().max(floor));
+}
+
 /// Newton iterations from `q = 0` until the relative residual is below `tolerance`.
 pub fn solve_increment(
     problem: &StaticProblem,
@@ -242,16 +263,7 @@ fn iterate(
         }
         // Marquardt's scaling: the damping of each degree of freedom is its own diagonal stiffness, so
         // forces, moments and cell strains are damped alike whatever their units.
-        damping.iter_mut().for_each(|d| *d = 0.0);
-        for (p, v) in pattern.iter().zip(&eval.stiffness) {
-            if p.row == p.col {
-                damping[p.row] += v;
-            }
-        }
-        let floor = 1e-12 * damping.iter().map(|d| d.abs()).fold(0.0, f64::max).max(1.0);
-        damping
-            .iter_mut()
-            .for_each(|d| *d = lambda * d.abs().max(floor));
+        marquardt_damping(&pattern, &eval.stiffness, lambda, &mut damping);
         if let Err(reason) = tangent.factorise(&eval.stiffness, &damping) {
             return (q, diverged(reason, iteration, factorisations, relative));
         }
