@@ -4,7 +4,7 @@
 use cohpack::model::grains::Grains;
 use cohpack::model::{LawParams, Load, Packing};
 use cohpack::statics::assemble::StaticProblem;
-use cohpack::statics::moduli::{bulk, cell_moduli, probe_moduli, Branch};
+use cohpack::statics::moduli::{bulk, cell_moduli, probe_moduli, probe_shear_modulus, Branch};
 use cohpack::statics::newton::{solve_increment, NewtonOutcome, NewtonParams};
 use rand::RngExt;
 
@@ -112,8 +112,20 @@ fn the_condensed_moduli_of_an_aggregate_are_those_of_a_strain_probe() {
     let m = cell_moduli(&law, &p, Branch::Elastic).unwrap();
     let probe = probe_moduli(&law, &p, 1e-7, 1e-10).unwrap();
     assert_agree(&m.relaxed, &probe, 1e-3, "static probe");
-    // A loose structure bends: far softer than affine.
+    // A loose structure bends: far softer than affine, in compression and in shear.
     assert!(bulk(&m.relaxed) < 0.5 * bulk(&m.affine), "{m:?}");
+    assert!(m.c66 < 0.5 * m.c66_affine, "{m:?}");
+    let g = probe_shear_modulus(&law, &p, 1e-7, 1e-10).unwrap();
+    assert!(
+        (m.c66 - g).abs() <= 1e-3 * g.abs(),
+        "condensed C66 {} against the probe's {g}",
+        m.c66
+    );
+    let loading = cell_moduli(&law, &p, Branch::Loading).unwrap();
+    assert!(
+        (loading.c66 - g).abs() <= 1e-3 * g.abs(),
+        "loading branch: {loading:?}"
+    );
 }
 
 #[test]
@@ -146,7 +158,7 @@ fn the_dynamic_strain_probe_gives_the_condensed_moduli() {
 /// rotation part of the simple shear. The virial stress of the static problem is the dynamics' stress.
 #[test]
 fn the_bonded_crystal_has_the_isotropic_shear_modulus() {
-    use cohpack::statics::moduli::{probe_shear_modulus, stress_at_rest};
+    use cohpack::statics::moduli::stress_at_rest;
     for ratio in [1.0, 0.5] {
         let mut law = LawParams::paper(0.005);
         law.tangential_stiffness = ratio * law.normal_stiffness;
@@ -158,6 +170,12 @@ fn the_bonded_crystal_has_the_isotropic_shear_modulus() {
             (g - isotropic).abs() <= 1e-3 * isotropic,
             "C66 {g} against (C11 - C12) / 2 = {isotropic} ({m:?})"
         );
+        assert!(
+            (m.c66 - g).abs() <= 1e-3 * g,
+            "condensed C66 {} against the probe's {g}",
+            m.c66
+        );
+        assert!(m.c66 <= m.c66_affine * (1.0 + 1e-9), "{m:?}");
         let problem = StaticProblem::new(law, Load::FixedCell, &p, 0.05);
         let virial = problem.virial_stress(&vec![0.0; problem.dofs()]);
         let dynamic = stress_at_rest(&law, &p).unwrap();

@@ -91,6 +91,8 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
         probe: true,
         delta: 1e-7,
         dynamic_probe: None,
+        dynamic_tolerance: 1e-7,
+        dynamic_time: 500.0,
         states: Vec::new(),
     };
     let moduli = cohpack::commands::moduli::state_moduli(dir.path(), &args).unwrap();
@@ -99,6 +101,7 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
     for m in &moduli {
         assert!(m.refined, "{m:?}");
         assert!(m.probe_misfit.unwrap() < 1e-3, "{m:?}");
+        assert!(m.c66_probe_misfit.unwrap() < 1e-3, "{m:?}");
         let (relaxed, affine) = (
             cohpack::statics::moduli::bulk(&m.loading.relaxed),
             cohpack::statics::moduli::bulk(&m.loading.affine),

@@ -80,6 +80,57 @@ fn the_stiffness_is_the_jacobian_of_the_residual_under_an_imposed_strain_and_she
     });
 }
 
+/// The shear's coupling with the disks is the derivative of the residual and of `Q_gamma = A s12`
+/// (central differences in the shear and in every disk unknown).
+#[test]
+fn the_shear_coupling_is_the_derivative_of_the_residual_and_the_shear_stress() {
+    use cohpack::model::law::Tangent;
+    let law = LawParams::paper(0.005);
+    let p = aggregated(&law);
+    let gamma = 2e-5;
+    let mut rng = rand_pcg::Pcg64::new(8, 9);
+    let n = 3 * p.len();
+    let q: Vec<f64> = (0..n).map(|_| rng.random_range(-1e-6..1e-6)).collect();
+    let area = p.cell.area();
+    let q_gamma = |problem: &StaticProblem, q: &[f64]| area * problem.virial_stress(q)[1];
+    let problem = StaticProblem::with_cell_shear(law, &p, gamma, 0.05);
+    let coupling = problem.shear_coupling(&q, Tangent::Consistent);
+    let close = |numeric: f64, exact: f64, what: &str| {
+        assert!(
+            (numeric - exact).abs() <= 1e-5 * exact.abs() + 5e-3,
+            "{what}: finite differences {numeric}, assembled {exact}"
+        );
+    };
+    let h = 1e-8;
+    let (plus, minus) = (
+        StaticProblem::with_cell_shear(law, &p, gamma + h, 0.05),
+        StaticProblem::with_cell_shear(law, &p, gamma - h, 0.05),
+    );
+    let (rp, rm) = (
+        plus.evaluate(&q, false).residual,
+        minus.evaluate(&q, false).residual,
+    );
+    for r in 0..n {
+        close(-(rp[r] - rm[r]) / (2.0 * h), coupling.disks[r], "K_dg");
+    }
+    close(
+        -(q_gamma(&plus, &q) - q_gamma(&minus, &q)) / (2.0 * h),
+        coupling.stiffness,
+        "K_gg",
+    );
+    assert!(coupling.stiffness.abs() > 1.0, "{}", coupling.stiffness);
+    for c in 0..n {
+        let (mut qp, mut qm) = (q.clone(), q.clone());
+        qp[c] += h;
+        qm[c] -= h;
+        close(
+            -(q_gamma(&problem, &qp) - q_gamma(&problem, &qm)) / (2.0 * h),
+            coupling.back[c],
+            "K_gd",
+        );
+    }
+}
+
 #[test]
 fn at_the_reference_the_residual_is_the_dynamic_force_balance() {
     let law = LawParams::paper(0.005);

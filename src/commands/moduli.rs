@@ -6,8 +6,9 @@
 //! moduli are derivatives at an equilibrium), then condensed; with `--probe` each is also checked by
 //! the strain probe (`+-delta` on each axis, Newton to the refine tolerance). Writes `DIR/moduli.csv`
 //! and the figure `DIR/moduli.svg/.png` (the relaxed and affine bulk moduli, `C11`, `C22` and `C66`
-//! against `P*` in log-log, loading and unloading states apart). `C66` comes from the static shear
-//! probe (the periodic images sheared by `+-delta`), the cell having no shear degree of freedom.
+//! against `P*` in log-log, loading and unloading states apart). `C66` is the fixed cell's under a
+//! simple shear of its periodic images, condensed the same way; `--probe` checks it by the static
+//! shear probe (the images sheared by `+-delta`).
 
 use crate::commands::RunDir;
 use crate::io::figures::{Curve, Plot, Style};
@@ -32,7 +33,8 @@ pub struct ModuliArgs {
     /// Refine each state by Newton at its P* to this relative tolerance first (0: as saved).
     #[arg(long, default_value_t = 1e-10)]
     pub refine: f64,
-    /// Check each state with the strain probe (+-delta on each axis, Newton, stress difference).
+    /// Check each state with the strain probes (+-delta on each axis and in shear, Newton, stress
+    /// difference).
     #[arg(long)]
     pub probe: bool,
     /// Strain of the probe (an unloaded state has contacts at the kink of the law, zero overlap, within
@@ -40,17 +42,23 @@ pub struct ModuliArgs {
     #[arg(long, default_value_t = 1e-8)]
     pub delta: f64,
     /// Also check each state with the dynamic probe: the strain +-DELTA reached at a constant rate over
-    /// one T0 by the DEM, the fixed cell then equilibrated to 1e-9 F0 (slow: tens of seconds a state
-    /// at N = 1400).
+    /// one T0 by the DEM, the fixed cell then equilibrated to --dynamic-tolerance (slow: minutes a
+    /// state at N = 1400).
     #[arg(long, value_name = "DELTA")]
     pub dynamic_probe: Option<f64>,
+    /// Equilibrium criterion of the dynamic probe (largest net force relative to F0).
+    #[arg(long, default_value_t = 1e-7)]
+    pub dynamic_tolerance: f64,
+    /// Longest relaxation of the dynamic probe, in T0, for each of its four strains.
+    #[arg(long, default_value_t = 500.0)]
+    pub dynamic_time: f64,
     /// Only these states (indices of states.csv, comma-separated); default every state.
     #[arg(long, value_delimiter = ',')]
     pub states: Vec<usize>,
 }
 
 /// Columns of `moduli.csv` (the relaxed moduli on the loading branch first; units of `F0/a`).
-pub const MODULI_COLUMNS: [&str; 27] = [
+pub const MODULI_COLUMNS: [&str; 30] = [
     "index",
     "stage",
     "p_star",
@@ -67,11 +75,14 @@ pub const MODULI_COLUMNS: [&str; 27] = [
     "c22_affine",
     "c12_affine",
     "bulk_affine",
+    "c66_affine",
     "c11_elastic",
     "c22_elastic",
     "c12_elastic",
     "bulk_elastic",
+    "c66_elastic",
     "probe_misfit",
+    "c66_probe_misfit",
     "dynamic_probe_misfit",
     "refined_residual",
     "floppy_modes",
@@ -90,10 +101,11 @@ pub struct StateModuli {
     pub z: f64,
     pub loading: CellModuli,
     pub elastic: CellModuli,
-    /// The shear modulus by the static shear probe (NaN: its Newton did not converge).
-    pub c66: f64,
-    /// Largest `|C_probe - C|` over the four entries, relative to the largest `|C|`.
+    /// Largest `|C_probe - C|` over the four entries, relative to the largest `|C|` (NaN: a probe's
+    /// Newton did not converge).
     pub probe_misfit: Option<f64>,
+    /// `|C66_probe - C66| / |C66|` by the shear probe.
+    pub c66_probe_misfit: Option<f64>,
     /// The same for the dynamic probe.
     pub dynamic_probe_misfit: Option<f64>,
     pub refined: bool,
@@ -122,17 +134,21 @@ impl StateModuli {
             e(c[0][1]),
             e(c[1][0]),
             e(bulk(c)),
-            e(self.c66),
-            e(isotropic_shear(c, self.c66)),
+            e(self.loading.c66),
+            e(isotropic_shear(c, self.loading.c66)),
             e(a[0][0]),
             e(a[1][1]),
             e(a[0][1]),
             e(bulk(a)),
+            e(self.loading.c66_affine),
             e(el[0][0]),
             e(el[1][1]),
             e(el[0][1]),
             e(bulk(el)),
+            e(self.elastic.c66),
             self.probe_misfit
+                .map_or(String::new(), |m| format!("{m:.3e}")),
+            self.c66_probe_misfit
                 .map_or(String::new(), |m| format!("{m:.3e}")),
             self.dynamic_probe_misfit
                 .map_or(String::new(), |m| format!("{m:.3e}")),
@@ -165,6 +181,18 @@ pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
             anyhow::bail!("--dynamic-probe: expected a strain > 0, got {d}");
         }
     }
+    if !(args.dynamic_tolerance.is_finite() && args.dynamic_tolerance > 0.0) {
+        anyhow::bail!(
+            "--dynamic-tolerance: expected a tolerance > 0, got {}",
+            args.dynamic_tolerance
+        );
+    }
+    if !(args.dynamic_time.is_finite() && args.dynamic_time > 0.0) {
+        anyhow::bail!(
+            "--dynamic-time: expected a time > 0 (T0), got {}",
+            args.dynamic_time
+        );
+    }
     let dir = &args.run.run;
     let dirs = if is_ensemble(dir) {
         sample_dirs(dir)?.into_iter().map(|(_, d)| d).collect()
@@ -177,7 +205,7 @@ pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
             .with_context(|| format!("moduli of the states of {}", d.display()))?;
         for s in &states {
             println!(
-                "{} state {:>3} {} P* = {:.4}: Phi = {:.4}, B = {:.4e} (affine {:.4e}, elastic branch {:.4e}) F0/a, C11 = {:.4e}, C22 = {:.4e}, C12 = {:.4e}, C66 = {:.4e}{}{}",
+                "{} state {:>3} {} P* = {:.4}: Phi = {:.4}, B = {:.4e} (affine {:.4e}, elastic branch {:.4e}) F0/a, C11 = {:.4e}, C22 = {:.4e}, C12 = {:.4e}, C66 = {:.4e}{}{}{}",
                 d.display(),
                 s.index,
                 s.stage,
@@ -189,9 +217,11 @@ pub fn execute(args: ModuliArgs) -> anyhow::Result<()> {
                 s.loading.relaxed[0][0],
                 s.loading.relaxed[1][1],
                 s.loading.relaxed[0][1],
-                s.c66,
+                s.loading.c66,
                 s.probe_misfit
                     .map_or(String::new(), |m| format!(", probe misfit {m:.2e}")),
+                s.c66_probe_misfit
+                    .map_or(String::new(), |m| format!(", C66 probe misfit {m:.2e}")),
                 s.dynamic_probe_misfit
                     .map_or(String::new(), |m| format!(", dynamic probe misfit {m:.2e}"))
             );
@@ -272,14 +302,22 @@ pub fn state_moduli(dir: &Path, args: &ModuliArgs) -> Result<Vec<StateModuli>, R
         } else {
             1e-10
         };
-        let c66 = probe_shear_modulus(&law, &packing, args.delta, tolerance).unwrap_or(f64::NAN);
         let probe_misfit = args
             .probe
             .then(|| misfit(probe_moduli(&law, &packing, args.delta, tolerance)));
+        let c66_probe_misfit = args.probe.then(|| {
+            probe_shear_modulus(&law, &packing, args.delta, tolerance)
+                .map_or(f64::NAN, |g| (g - loading.c66).abs() / loading.c66.abs())
+        });
         let dynamics = record.config.dynamics;
         let dynamic_probe_misfit = args.dynamic_probe.map(|delta| {
             misfit(dynamic_probe_moduli(
-                &law, &dynamics, &packing, delta, 1e-9, 500.0,
+                &law,
+                &dynamics,
+                &packing,
+                delta,
+                args.dynamic_tolerance,
+                args.dynamic_time,
             ))
         });
         out.push(StateModuli {
@@ -290,8 +328,8 @@ pub fn state_moduli(dir: &Path, args: &ModuliArgs) -> Result<Vec<StateModuli>, R
             z: row.z,
             loading,
             elastic,
-            c66,
             probe_misfit,
+            c66_probe_misfit,
             dynamic_probe_misfit,
             refined,
             refined_residual,
@@ -329,7 +367,7 @@ pub fn write_moduli(dir: &Path, states: &[StateModuli]) -> anyhow::Result<()> {
             ("B affine", of(&|s| bulk(&s.loading.affine)), 1),
             ("C11 relaxed", of(&|s| s.loading.relaxed[0][0]), 2),
             ("C22 relaxed", of(&|s| s.loading.relaxed[1][1]), 3),
-            ("C66 (shear probe)", of(&|s| s.c66), 4),
+            ("C66 relaxed", of(&|s| s.loading.c66), 4),
         ];
         for (label, points, color) in series {
             if !points.is_empty() {

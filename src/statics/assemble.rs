@@ -55,6 +55,16 @@ pub struct StaticProblem {
     imposed_shear: f64,
 }
 
+/// The coupling of an imposed shear with the disks ([`StaticProblem::shear_coupling`]).
+pub struct ShearCoupling {
+    /// `K_dg = -dR_d / d gamma`, one per disk unknown.
+    pub disks: Vec<f64>,
+    /// `K_gd = -dQ_gamma / dq_d`.
+    pub back: Vec<f64>,
+    /// `K_gg = -dQ_gamma / d gamma`.
+    pub stiffness: f64,
+}
+
 /// Residual (and optionally the stiffness) at one point.
 pub struct Evaluation {
     pub residual: Vec<f64>,
@@ -152,6 +162,41 @@ impl StaticProblem {
         let l = self.reference.cell.lengths;
         let area = l[0] * l[1] * stretch[0] * stretch[1];
         s.map(|v| v / area)
+    }
+
+    /// The tangent of the imposed shear `gamma` ([`StaticProblem::with_cell_shear`]) at `q`, beside
+    /// the disks' block of [`StaticProblem::evaluate_with`] (same `tangent`): its conjugate
+    /// generalized force is `Q_gamma = sum_pairs F_x w_y` (`= A s12` at an unstrained cell, since
+    /// `dl / d gamma = (w_y, 0)`), and the coupling holds `K_dg = -dR_d / d gamma`,
+    /// `K_gd = -dQ_gamma / dq_d` and `K_gg = -dQ_gamma / d gamma`. With the disks' block `A`, the
+    /// relaxed shear stiffness at a fixed cell is the Schur complement `K_gg - K_gd A^-1 K_dg`.
+    pub fn shear_coupling(&self, q: &[f64], tangent: Tangent) -> ShearCoupling {
+        let deformation = self.deformation(q);
+        let disks = 3 * self.reference.len();
+        let mut out = ShearCoupling {
+            disks: vec![0.0; disks],
+            back: vec![0.0; disks],
+            stiffness: 0.0,
+        };
+        for pair in &self.pairs {
+            let (w, _, response) = self.pair_at(pair, q, deformation, tangent);
+            let Some(r) = response else { continue };
+            let jac = r.jacobian;
+            let (i, j) = (pair.i, pair.j);
+            // d(F_x, F_y, T_i, T_j) / d gamma through dl / d gamma = (w_y, 0).
+            let d = [0, 1, 2, 3].map(|a| jac[a][0] * w[1]);
+            let dr = [-d[0], -d[1], d[2], d[0], d[1], d[3]];
+            let g = local_gradient(&r, w, deformation);
+            for (c, dof) in [3 * i, 3 * i + 1, 3 * i + 2, 3 * j, 3 * j + 1, 3 * j + 2]
+                .into_iter()
+                .enumerate()
+            {
+                out.disks[dof] -= dr[c];
+                out.back[dof] -= g[c][0] * w[1] + r.force[0] * dw(c, 1);
+            }
+            out.stiffness -= d[0] * w[1];
+        }
+        out
     }
 
     /// One pair at `q` under the deformation `(stretch, shear)`: `w = l_ref + u_j - u_i`, the branch
@@ -263,7 +308,7 @@ impl StaticProblem {
         let n = self.reference.len();
         let cell = self.has_cell_dofs();
         let deformation = self.deformation(q);
-        let (stretch, shear) = deformation;
+        let stretch = deformation.0;
         let mut residual = vec![0.0; self.dofs()];
         let mut stiffness = Vec::new();
         let mut contacts = Vec::new();
@@ -298,21 +343,7 @@ impl StaticProblem {
             if !with_stiffness {
                 continue;
             }
-            // G = d(F_x, F_y, T_i, T_j) / d(local dofs) by the chain rule through l = D w.
-            let jac = r.jacobian;
-            // Stored by local dof: g[c][a] = d(F_x, F_y, T_i, T_j)_a / d(dof c).
-            let mut g = [[0.0; 4]; 8];
-            for a in 0..4 {
-                for b in 0..2 {
-                    // dl / dw: the stretch, and the shear's dl_x / dw_y.
-                    let dl = jac[a][b] * stretch[b] + if b == 1 { jac[a][0] * shear } else { 0.0 };
-                    g[b][a] = -dl;
-                    g[3 + b][a] = dl;
-                    g[6 + b][a] = jac[a][b] * w[b];
-                }
-                g[2][a] = jac[a][2];
-                g[5][a] = jac[a][3];
-            }
+            let g = local_gradient(&r, w, deformation);
             // dR_local / d(local dofs); K = -dR/dq.
             for (c, gc) in g.iter().enumerate().take(local) {
                 let column = [
@@ -394,4 +425,27 @@ fn dw(c: usize, k: usize) -> f64 {
     } else {
         0.0
     }
+}
+
+/// `g[c][a] = d(F_x, F_y, T_i, T_j)_a / d(local dof c)` of one pair, by the chain rule through
+/// `l = D w + shear w_y e_x` (local dofs `u_i, theta_i, u_j, theta_j, eps_1, eps_2`).
+fn local_gradient(
+    r: &PairResponse,
+    w: [f64; 2],
+    (stretch, shear): ([f64; 2], f64),
+) -> [[f64; 4]; 8] {
+    let jac = r.jacobian;
+    let mut g = [[0.0; 4]; 8];
+    for a in 0..4 {
+        for b in 0..2 {
+            // dl / dw: the stretch, and the shear's dl_x / dw_y.
+            let dl = jac[a][b] * stretch[b] + if b == 1 { jac[a][0] * shear } else { 0.0 };
+            g[b][a] = -dl;
+            g[3 + b][a] = dl;
+            g[6 + b][a] = jac[a][b] * w[b];
+        }
+        g[2][a] = jac[a][2];
+        g[5][a] = jac[a][3];
+    }
+    g
 }

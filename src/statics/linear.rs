@@ -497,6 +497,16 @@ impl TangentSolver {
         self.schur
     }
 
+    /// `A^-1 rhs` for the disks' block `A` alone (the cell strains held) with the last factorisation:
+    /// exact when it is an LU, or when the block is symmetric. Disk 0's translation rows of `rhs` are
+    /// ignored and its translation is 0 (a right-hand side without net force loses nothing by it).
+    pub fn solve_disks(&mut self, rhs: &[f64]) -> Vec<f64> {
+        let m = self.disks;
+        let mut x = faer::Mat::<f64>::from_fn(m, 1, |r, _| if r < 2 { 0.0 } else { rhs[r] });
+        self.disks_solve(x.as_mut());
+        (0..m).map(|r| x[(r, 0)]).collect()
+    }
+
     /// The cell's own block `K_cc` (the disks held at their affine positions), damping included.
     pub fn cell_block(&self) -> [[f64; 2]; 2] {
         self.corner
@@ -506,9 +516,7 @@ impl TangentSolver {
     /// `rhs` ignored).
     fn apply_factors(&mut self, rhs: &[f64]) -> Vec<f64> {
         let m = self.disks;
-        let mut x = faer::Mat::<f64>::from_fn(m, 1, |r, _| if r < 2 { 0.0 } else { rhs[r] });
-        self.disks_solve(x.as_mut());
-        let mut dq: Vec<f64> = (0..m).map(|r| x[(r, 0)]).collect();
+        let mut dq = self.solve_disks(rhs);
         if self.dofs == m {
             return dq;
         }

@@ -16,8 +16,11 @@
 //!
 //! `C11`, `C22` (axial) and `C12`, `C21` (cross) are reported; the 2D bulk modulus of the relaxed cell is
 //! `B = (C11 + C12 + C21 + C22) / 4` (`dP = -B d(ln A)` under `eps_1 = eps_2`). The model's cell has no
-//! shear degree of freedom: the shear modulus `C66` comes from a shear probe ([`probe_shear_modulus`],
-//! the periodic images sheared at a fixed cell, [`StaticProblem::with_cell_shear`]).
+//! shear degree of freedom: the shear modulus `C66 = d tau / d gamma` is that of a fixed cell whose
+//! periodic images are sheared, `x -> x + gamma y` ([`StaticProblem::with_cell_shear`]), condensed the
+//! same way from the coupling of `gamma` with the disks ([`StaticProblem::shear_coupling`]: the Schur
+//! complement `K_gg - K_gd A^-1 K_dg`, one more solve with the same factorisation), beside its affine
+//! value `K_gg`; [`probe_shear_modulus`] checks it by a shear probe.
 //!
 //! A contact whose tangential force (or rolling moment) sits at its cap has two tangents: the **loading**
 //! branch (it slides on: the consistent tangent of [`crate::model::law::Tangent::Consistent`], not
@@ -56,6 +59,10 @@ pub enum Branch {
 pub struct CellModuli {
     pub relaxed: [[f64; 2]; 2],
     pub affine: [[f64; 2]; 2],
+    /// The shear modulus `C66 = d tau / d gamma` of the fixed cell under a simple shear of its
+    /// periodic images, relaxed (the Schur complement of the disks' block) and affine.
+    pub c66: f64,
+    pub c66_affine: f64,
 }
 
 /// The 2D bulk modulus `(C11 + C12 + C21 + C22) / 4` of a modulus matrix.
@@ -82,11 +89,11 @@ pub fn cell_moduli(
     let p = pressure(&stress_at_rest(law, packing)?);
     let problem = StaticProblem::new(*law, Load::Isotropic { pressure: p }, packing, 0.0);
     let q = vec![0.0; problem.dofs()];
-    let (tangent, solver) = match branch {
+    let (tangent_kind, solver) = match branch {
         Branch::Loading => (Tangent::Consistent, LinearSolver::Lu),
         Branch::Elastic => (Tangent::Elastic, LinearSolver::Ldlt),
     };
-    let e = problem.evaluate_with(&q, true, tangent);
+    let e = problem.evaluate_with(&q, true, tangent_kind);
     let pattern = problem.pattern();
     // Rattlers and floppy modes make the disks' block singular; they do not couple to the cell, so a
     // damping of 1e-12 of the largest diagonal stiffness on the disks holds them without moving the
@@ -104,11 +111,16 @@ pub fn cell_moduli(
         .collect();
     let mut tangent = TangentSolver::with_pattern(&problem, &pattern, solver)?;
     tangent.factorise(&e.stiffness, &damping)?;
+    let shear = problem.shear_coupling(&q, tangent_kind);
+    let solved = tangent.solve_disks(&shear.disks);
+    let relaxed_shear = shear.stiffness - dot(&shear.back, &solved);
     let area = packing.cell.area();
     let scale = |s: [[f64; 2]; 2]| s.map(|row| row.map(|v| v / area));
     Ok(CellModuli {
         relaxed: scale(tangent.condensed_cell_stiffness()),
         affine: scale(tangent.cell_block()),
+        c66: relaxed_shear / area,
+        c66_affine: shear.stiffness / area,
     })
 }
 
@@ -203,11 +215,14 @@ pub fn dynamic_probe_moduli(
     })
 }
 
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
 /// The shear modulus `C66 = d tau / d gamma` by a static shear probe: the periodic images sheared by
 /// `+-delta` (`x -> x + gamma y`, [`StaticProblem::with_cell_shear`]) at a fixed cell, Newton on the
 /// disks to `tolerance`, and the central difference of the shear stress `tau = -(s12 + s21) / 2`
-/// (tensile positive). The cell's two strains have no shear among them, so this probe is the only
-/// route to `C66`.
+/// (tensile positive): the check of the condensed [`CellModuli::c66`].
 pub fn probe_shear_modulus(
     law: &LawParams,
     packing: &Packing,
