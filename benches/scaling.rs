@@ -8,6 +8,8 @@
 //!   with its own neighbour list: without adhesion the list is shorter by the pairs within `D0`);
 //! - `force-random-order`: `force-full` on the same state with its disks numbered at random (the
 //!   tiled states are in tile order, near the spatial order that runs now use);
+//! - `dynamics-step`: `STEP_BATCH` whole steps of the dynamics under the barostat at the state's
+//!   pressure (kicks, drift, the Verlet check and any rebuild, the force loop, the cell);
 //! - `neighbour-rebuild`: one Verlet-list rebuild, history carried over;
 //! - `stiffness-assembly`: the residual and the values of the sparse tangent stiffness;
 //! - `factorisation`: the numeric sparse LU of the disks' block of the tangent with disk 0 pinned and a
@@ -33,8 +35,8 @@
 
 mod common;
 
-use cohpack::commands::bench_scaling::{Cost, COSTS, FIRE_ITERATIONS, GROUP};
-use cohpack::dynamics::DynamicsParams;
+use cohpack::commands::bench_scaling::{Cost, COSTS, FIRE_ITERATIONS, GROUP, STEP_BATCH};
+use cohpack::dynamics::{DynamicsParams, Integrator};
 use cohpack::equilibrium::{Equilibrator, Silent};
 use cohpack::model::forces::{compute_forces, ForceState};
 use cohpack::model::law::stiffest_frequency;
@@ -173,6 +175,19 @@ fn bench_scaling(c: &mut Criterion) {
                 law,
                 &packing.permuted(&shuffled),
             );
+        }
+        if wants("dynamics-step") {
+            group.throughput(per_call("dynamics-step"));
+            let mut p = packing.clone();
+            let mut it = Integrator::new(law, DynamicsParams::default(), &mut p)
+                .expect("the integrator starts");
+            let load = Load::Isotropic { pressure: FROM };
+            group.bench_function(BenchmarkId::new("dynamics-step", n), |b| {
+                b.iter(|| {
+                    it.run(&mut p, &load, 0.0, STEP_BATCH)
+                        .expect("the state steps")
+                })
+            });
         }
         if wants("neighbour-rebuild") {
             group.throughput(per_call("neighbour-rebuild"));

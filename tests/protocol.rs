@@ -91,7 +91,7 @@ fn a_small_run_reaches_equilibrium_at_every_state_and_compacts() {
         probe: true,
         delta: 1e-7,
         dynamic_probe: None,
-        dynamic_tolerance: 1e-7,
+        dynamic_tolerance: 1e-8,
         dynamic_time: 500.0,
         states: Vec::new(),
     };

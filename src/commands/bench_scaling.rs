@@ -83,6 +83,9 @@ pub const GROUP: &str = "scaling";
 /// The sizes of the scaling bench: the N = 1400 states tiled 1x1, 2x2, 4x4, 8x8.
 pub const SIZES: [usize; 4] = [1400, 5600, 22400, 89600];
 
+/// Dynamics steps per measured call of the `dynamics-step` cost.
+pub const STEP_BATCH: u64 = 20;
+
 /// FIRE iterations per measured call of the `fire-iteration` cost (the set-up, one neighbour build and
 /// one force evaluation, is shared out over them).
 pub const FIRE_ITERATIONS: u64 = 20;
@@ -129,6 +132,13 @@ pub const COSTS: &[Cost] = &[
         id: "force-random-order",
         what: "force kernel, full model, the same state with its disks numbered at random (as a run without the spatial renumbering of `Packing::spatial_order`; the tiled states are in tile order)",
         per_call: 1,
+        sizes: &SIZES,
+        cap: None,
+    },
+    Cost {
+        id: "dynamics-step",
+        what: "whole dynamics step under the barostat (kicks, drift, Verlet check and rebuild, force loop, cell), `STEP_BATCH` steps per call",
+        per_call: STEP_BATCH,
         sizes: &SIZES,
         cap: None,
     },

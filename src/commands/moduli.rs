@@ -46,8 +46,9 @@ pub struct ModuliArgs {
     /// state at N = 1400).
     #[arg(long, value_name = "DELTA")]
     pub dynamic_probe: Option<f64>,
-    /// Equilibrium criterion of the dynamic probe (largest net force relative to F0).
-    #[arg(long, default_value_t = 1e-7)]
+    /// Equilibrium criterion of the dynamic probe (largest net force relative to F0). With a probe
+    /// of 1e-7 the N = 1400 states reach 1e-8 in about a minute each.
+    #[arg(long, default_value_t = 1e-8)]
     pub dynamic_tolerance: f64,
     /// Longest relaxation of the dynamic probe, in T0, for each of its four strains.
     #[arg(long, default_value_t = 500.0)]

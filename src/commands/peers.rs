@@ -5,10 +5,15 @@
 //! cohesionless, and a cohesionless copy of a loose adhesive equilibrium is no scene at all: without its
 //! bonds it flies apart, and both codes measured a near gas (8800 contacts at step 0, fewer than 100
 //! after 500 steps). So [`jammed_scene`] first makes a dense cohesionless packing with cohpack itself:
-//! the N = 1400 state at P* = 1 of `configs/fig3-rr.toml` tiled 2x2 (N = 5600), adhesion off, compressed by
-//! the barostat at P* = 10 (drag on) until the residuals fall below a loose tolerance. That state, in
-//! its now fixed periodic cell, at rest, with no contact history (both codes start their springs at zero:
-//! LAMMPS cannot read cohpack's history) and no drag, is the scene. The model:
+//! the N = 1400 state at P* = 1 of `configs/fig3-rr.toml` tiled 2x2 (N = 5600), with adhesion, friction
+//! and rolling resistance off ([`frictionless`]), compressed by a fast damped barostat at P* = 10
+//! ([`preparation_params`]) until the residual falls below 1e-2 F1 (or 400 000 steps). Jammed without friction, it carries
+//! its load by normal forces alone, so it stays jammed whatever tangential history the codes start
+//! from: a packing jammed with friction and then stripped of its tangential springs unjams (its
+//! contacts fell from 7440 to 617 in LAMMPS during the timed steps), and both codes are then timed on a
+//! settling gas. That state, in its now fixed periodic cell, at rest, with no contact history (both
+//! codes start their springs at zero: LAMMPS cannot read cohpack's history) and no drag, is the scene,
+//! run with the scene's law (friction and rolling resistance on). The model:
 //! - disks of mass `m_i = (d_i / a)^2` and inertia `m_i R_i^2 / 2` (`atom_style sphere`, a per-atom
 //!   density `3 / (pi R_i)` so that LAMMPS' `4/3 pi R^3 rho` is that mass, `fix nve/sphere disc`);
 //! - linear normal spring `K_N` (`hooke`), normal dashpot `alpha_N = 2 zeta sqrt(m_ij K_N)`: LAMMPS'
@@ -34,6 +39,11 @@
 //! pressure (virial part) of both codes at step 0 and at the last step, and the kinetic energy at the
 //! last step.
 //!
+//! The cohesive line: the adhesive state itself (`state` tiled, at rest, no history) under LAMMPS' DMT
+//! normal model ([`NormalModel::Dmt`], coefficients from [`dmt_coefficients`]) and under the full law in
+//! cohpack: the nearest comparison LAMMPS allows with adhesion, not the same law (Hertz instead of the
+//! linear spring, no attraction beyond contact), so its ratio stands beside the comparison.
+//!
 //! cohpack's side ([`time_cohpack`]) times `Integrator::run` on the fixed cell (the neighbour list built
 //! before the clock starts, as LAMMPS' "Loop time" leaves out its set-up), for this scene and for the full
 //! model (adhesion, rolling resistance, the state's own contact history).
@@ -50,8 +60,9 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 /// The peer comparison's cohpack side (validation/peers/run.sh): write the scene (STATE tiled
-/// TILES x TILES, no adhesion, at rest, no history) as a LAMMPS data file and input into OUT, then
-/// time cohpack's dynamics on it and on the full model for STEPS steps (one `cohpack ...` line each).
+/// TILES x TILES, no adhesion, jammed without friction, at rest, no history) and the cohesive scene
+/// (STATE tiled, DMT) as LAMMPS data files and inputs into OUT, then time cohpack's dynamics on the
+/// scene, on the full model and on the cohesive scene for STEPS steps (one `cohpack ...` line each).
 #[derive(clap::Args)]
 pub struct PeersArgs {
     /// A JSON snapshot (e.g. benches/data/rr-p1.json.gz, decompressed).
@@ -69,6 +80,9 @@ pub struct PeersArgs {
     /// Largest number of steps of that compression.
     #[arg(long, default_value_t = 400_000)]
     pub prepare_steps: u64,
+    /// Residual (relative to F1) at which that compression stops.
+    #[arg(long, default_value_t = 1e-2)]
+    pub prepare_tolerance: f64,
     /// Rolling-resistance length mu_R of the scene (0: no rolling spring in either code).
     #[arg(long, default_value_t = 0.005)]
     pub rolling_friction: f64,
@@ -110,12 +124,12 @@ pub fn execute(args: PeersArgs) -> anyhow::Result<()> {
                 law,
                 params,
                 args.pressure,
-                1e-2,
+                args.prepare_tolerance,
                 args.prepare_steps,
             )?;
             eprintln!(
-                "scene: compressed at P* = {} without adhesion for {} steps: residual {:.2e} F1, \
-                 Phi = {:.5}, {} contacts",
+                "scene: compressed at P* = {} without adhesion and friction for {} steps: residual \
+                 {:.2e} F1, Phi = {:.5}, {} contacts",
                 args.pressure,
                 made.1.steps,
                 made.1.relative_residual,
@@ -134,11 +148,46 @@ pub fn execute(args: PeersArgs) -> anyhow::Result<()> {
     let data = out.join("scene.data");
     std::fs::write(&data, lammps_data(&scene, RADIUS_TYPES))
         .with_context(|| format!("cannot write {}", data.display()))?;
-    let input = lammps_input(&scene, &law, &params, dt, steps, "scene.data", RADIUS_TYPES)
-        .map_err(anyhow::Error::msg)?;
+    let input = lammps_input(
+        &scene,
+        &law,
+        &params,
+        dt,
+        steps,
+        "scene.data",
+        RADIUS_TYPES,
+        NormalModel::Hooke,
+    )
+    .map_err(anyhow::Error::msg)?;
     let input_path = out.join("in.scene");
     std::fs::write(&input_path, input)
         .with_context(|| format!("cannot write {}", input_path.display()))?;
+    // The cohesive line: the adhesive state itself, at rest, without its history (LAMMPS cannot read
+    // it), under DMT in LAMMPS and the full law in cohpack.
+    let cohesive = scene_packing(&base, tiles);
+    let cohesive_law = LawParams {
+        rolling_friction: args.rolling_friction,
+        damping_ratio: args.damping_ratio,
+        ..LawParams::paper(args.rolling_friction)
+    };
+    std::fs::write(
+        out.join("cohesive.data"),
+        lammps_data(&cohesive, RADIUS_TYPES),
+    )
+    .with_context(|| format!("cannot write {}", out.join("cohesive.data").display()))?;
+    let input = lammps_input(
+        &cohesive,
+        &cohesive_law,
+        &params,
+        dt,
+        steps,
+        "cohesive.data",
+        RADIUS_TYPES,
+        NormalModel::Dmt,
+    )
+    .map_err(anyhow::Error::msg)?;
+    std::fs::write(out.join("in.cohesive"), input)
+        .with_context(|| format!("cannot write {}", out.join("in.cohesive").display()))?;
     println!(
         "scene n={} dt={dt:.10e} steps={steps} total_mass={:.10} phi={:.6} prepare_steps={} \
          prepare_residual={:.3e} files={},{}",
@@ -161,6 +210,8 @@ pub fn execute(args: PeersArgs) -> anyhow::Result<()> {
     full.angular_velocity.iter_mut().for_each(|w| *w = 0.0);
     full.strain_rate = [0.0; 2];
     let run = time_cohpack("full-model", &full, LawParams::paper(0.005), params, steps)?;
+    println!("{}", run.line());
+    let run = time_cohpack("cohesive", &cohesive, cohesive_law, params, steps)?;
     println!("{}", run.line());
     Ok(())
 }
@@ -195,10 +246,34 @@ pub struct Preparation {
     pub contacts: usize,
 }
 
+/// The law of the scene's preparation: `law` without friction and rolling resistance, so that the
+/// packing it jams carries its load by normal forces alone and stays jammed whatever tangential
+/// history either code starts from.
+pub fn frictionless(law: LawParams) -> LawParams {
+    LawParams {
+        friction: 0.0,
+        rolling_friction: 0.0,
+        ..law
+    }
+}
+
+/// The barostat of the scene's preparation: a fast damped cell (strain rate capped at 0.05 / T0,
+/// cell damping 1 / T0) and a drag of 0.2 / T0 from the start. Only the jammed state it reaches
+/// matters, not how it got there.
+pub fn preparation_params(params: DynamicsParams) -> DynamicsParams {
+    DynamicsParams {
+        max_strain_rate: 0.05,
+        cell_damping: 1.0,
+        drag: 0.2,
+        drag_delay: 0.0,
+        ..params
+    }
+}
+
 /// The dense cohesionless scene (module docs): `state` tiled `tiles x tiles`, at rest, compressed under
-/// `law` (no adhesion) by the barostat at `pressure` with the dynamics' drag, in chunks of 1000 steps,
-/// until the relative residual is below `tolerance` or `max_steps` are spent; then at rest, with no
-/// history, in a fixed cell ([`scene_packing`]).
+/// the [`frictionless`] copy of `law` by the [`preparation_params`] barostat at `pressure`, in chunks
+/// of 1000 steps, until the relative residual is below `tolerance` or `max_steps` are spent; then at
+/// rest, with no history, in a fixed cell ([`scene_packing`]).
 pub fn jammed_scene(
     state: &Packing,
     tiles: usize,
@@ -209,6 +284,8 @@ pub fn jammed_scene(
     max_steps: u64,
 ) -> Result<(Packing, Preparation), DynamicsError> {
     let mut p = scene_packing(state, tiles);
+    let params = preparation_params(params);
+    let law = frictionless(law);
     let mut it = Integrator::new(law, params, &mut p)?;
     let load = Load::Isotropic { pressure };
     let mut steps = 0;
@@ -315,7 +392,32 @@ pub fn lammps_data(packing: &Packing, types: usize) -> String {
     s
 }
 
-/// The LAMMPS input: `data` is the data file's name, `steps` the run length.
+/// LAMMPS' normal contact model for the scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NormalModel {
+    /// The linear spring `K_N` (`hooke`): the cohesionless scene, cohpack's law without adhesion.
+    Hooke,
+    /// Derjaguin-Muller-Toporov (`dmt`): Hertz `(4/3) E R^(1/2) delta^(3/2)` minus the constant
+    /// pull-off `4 pi gamma R`, the nearest LAMMPS has to the adhesive law ([`dmt_coefficients`]).
+    Dmt,
+}
+
+/// The DMT coefficients that come nearest the adhesive law for a pair of effective radius `reff`:
+/// the pull-off `4 pi gamma R = F0`, and the Hertz force equal to the linear spring's, `K_N delta`, at
+/// the overlap `delta* = F0 / K_N` where the law's net normal force vanishes (so a contact at rest
+/// under no load sits at the same overlap in both), with the Hertz stiffness LAMMPS' Tsuji dashpot
+/// uses, `(4/3) E a`, equal to `K_N` there. Returns LAMMPS' `E` argument (its same-type mixing halves
+/// it at a zero Poisson ratio: `E_eff = E / 2`) and `gamma`.
+pub fn dmt_coefficients(law: &LawParams, reff: f64) -> (f64, f64) {
+    let rest = law.adhesion_force / law.normal_stiffness;
+    let e_eff = 0.75 * law.normal_stiffness / (reff * rest).sqrt();
+    let gamma = law.adhesion_force / (4.0 * std::f64::consts::PI * reff);
+    (2.0 * e_eff, gamma)
+}
+
+/// The LAMMPS input: `data` is the data file's name, `steps` the run length, `normal` the normal model
+/// ([`NormalModel::Hooke`] needs a law without adhesion, [`NormalModel::Dmt`] one with it).
+#[allow(clippy::too_many_arguments)]
 pub fn lammps_input(
     packing: &Packing,
     law: &LawParams,
@@ -324,9 +426,18 @@ pub fn lammps_input(
     steps: u64,
     data: &str,
     types: usize,
+    normal: NormalModel,
 ) -> Result<String, String> {
-    if law.has_adhesion() {
-        return Err("LAMMPS' granular styles have no linear adhesion: use the scene's law".into());
+    match normal {
+        NormalModel::Hooke if law.has_adhesion() => {
+            return Err(
+                "LAMMPS' granular styles have no linear adhesion: use the scene's law".into(),
+            )
+        }
+        NormalModel::Dmt if !law.has_adhesion() => {
+            return Err("the DMT scene is the adhesive one: give a law with adhesion".into())
+        }
+        _ => {}
     }
     // Without a dashpot: `damping velocity` with a zero coefficient.
     let (e, damping) = if law.damping_ratio > 0.0 {
@@ -345,8 +456,8 @@ pub fn lammps_input(
     let _ = writeln!(
         s,
         "# cohpack scene for LAMMPS (written by `cohpack peers`; see src/commands/peers.rs for the mapping)\n\
-         # N = {n}, fixed periodic cell, no adhesion, zero initial contact history, no drag.\n\
-         # Solid fraction {phi:.5} (a cohesionless packing compressed by cohpack, see src/commands/peers.rs).\n\
+         # N = {n}, fixed periodic cell, normal model {normal:?}, zero initial contact history, no drag.\n\
+         # Solid fraction {phi:.5} (see src/commands/peers.rs for how the scene was made).\n\
          # damping {damping}: e = {e:.12} (tsuji: alpha(e) = 2 zeta = {alpha}).\n\
          units lj\n\
          dimension 2\n\
@@ -360,6 +471,7 @@ pub fn lammps_input(
          pair_style granular",
         n = packing.len(),
         phi = packing.solid_fraction(),
+        normal = normal,
         alpha = 2.0 * law.damping_ratio
     );
     for a in 0..types {
@@ -373,14 +485,19 @@ pub fn lammps_input(
             } else {
                 (0.0, 0.0)
             };
+            let normal_model = match normal {
+                NormalModel::Hooke => format!("hooke {:.17} {e:.17}", law.normal_stiffness),
+                NormalModel::Dmt => {
+                    let (modulus, gamma) = dmt_coefficients(law, reff);
+                    format!("dmt {modulus:.17} {e:.17} 0.0 {gamma:.17}")
+                }
+            };
             let _ = write!(
                 s,
-                "pair_coeff {} {} hooke {:.17} {:.17} tangential linear_history {:.17} 0.0 {:.17} \
+                "pair_coeff {} {} {normal_model} tangential linear_history {:.17} 0.0 {:.17} \
                  damping {damping}",
                 a + 1,
                 b + 1,
-                law.normal_stiffness,
-                e,
                 law.tangential_stiffness,
                 law.friction
             );
@@ -570,8 +687,17 @@ mod tests {
         let p = scene_packing(&small(), 1);
         assert!(p.velocity.iter().all(|v| *v == [0.0; 2]) && p.contacts.is_empty());
         let law = scene_law();
-        let input =
-            lammps_input(&p, &law, &DynamicsParams::default(), 1e-4, 10, "x.data", 4).unwrap();
+        let input = lammps_input(
+            &p,
+            &law,
+            &DynamicsParams::default(),
+            1e-4,
+            10,
+            "x.data",
+            4,
+            NormalModel::Hooke,
+        )
+        .unwrap();
         assert_eq!(input.matches("pair_coeff").count(), 10);
         let first = input
             .lines()
@@ -591,7 +717,47 @@ mod tests {
             1e-4,
             10,
             "x",
-            4
+            4,
+            NormalModel::Hooke
+        )
+        .is_err());
+    }
+
+    #[test]
+    fn the_dmt_scene_has_the_pull_off_and_the_rest_overlap_of_the_law() {
+        let law = LawParams::paper(0.005);
+        let reff = 0.2;
+        let (modulus, gamma) = dmt_coefficients(&law, reff);
+        let rest = law.adhesion_force / law.normal_stiffness;
+        let hertz = 4.0 / 3.0 * (modulus / 2.0) * reff.sqrt() * rest.powf(1.5);
+        assert!((hertz - law.adhesion_force).abs() < 1e-12 * law.adhesion_force);
+        let pull_off = 4.0 * std::f64::consts::PI * gamma * reff;
+        assert!((pull_off - law.adhesion_force).abs() < 1e-12);
+        // The Tsuji dashpot's stiffness (4/3) E_eff a, a = sqrt(R delta*), is K_N there.
+        let k = 4.0 / 3.0 * (modulus / 2.0) * (reff * rest).sqrt();
+        assert!((k - law.normal_stiffness).abs() < 1e-9 * law.normal_stiffness);
+        let p = scene_packing(&small(), 1);
+        let input = lammps_input(
+            &p,
+            &law,
+            &DynamicsParams::default(),
+            1e-4,
+            10,
+            "x.data",
+            4,
+            NormalModel::Dmt,
+        )
+        .unwrap();
+        assert_eq!(input.matches(" dmt ").count(), 10);
+        assert!(lammps_input(
+            &p,
+            &scene_law(),
+            &DynamicsParams::default(),
+            1e-4,
+            10,
+            "x",
+            4,
+            NormalModel::Dmt
         )
         .is_err());
     }

@@ -34,6 +34,8 @@ gzip -dc benches/data/rr-p1.json.gz > "$WORK/state.json"
 
 echo "running LAMMPS: $(command -v lmp) -in in.scene (serial, in $WORK)" >&2
 (cd "$WORK" && lmp -in in.scene -log lammps.log -screen none)
+echo "running LAMMPS: $(command -v lmp) -in in.cohesive (DMT, serial, in $WORK)" >&2
+(cd "$WORK" && lmp -in in.cohesive -log lammps-cohesive.log -screen none)
 echo "running cohpack peers (same scene, then the full model)" >&2
 "$COHPACK" peers --state "$WORK/state.json" --tiles "$TILES" --steps "$STEPS" --out "$WORK" \
     --scene "$WORK/scene.json" > "$WORK/cohpack.txt"
@@ -45,13 +47,16 @@ lmp_seconds=$(awk '{print $4}' <<< "$loop")
 lmp_procs=$(awk '{print $6}' <<< "$loop")
 lmp_steps=$(awk '{print $9}' <<< "$loop")
 lmp_atoms=$(awk '{print $12}' <<< "$loop")
-thermo=$(awk '/^ *Step +Atoms +v_contacts/{on=1; next} /^Loop time/{on=0} on && $1 ~ /^[0-9]+$/' \
-    "$WORK/lammps.log")
+thermo_of() { awk '/^ *Step +Atoms +v_contacts/{on=1; next} /^Loop time/{on=0} on && $1 ~ /^[0-9]+$/' "$1"; }
+thermo=$(thermo_of "$WORK/lammps.log")
 lmp_first=$(head -n1 <<< "$thermo")
 lmp_last=$(tail -n1 <<< "$thermo")
+coh_seconds=$(grep '^Loop time of' "$WORK/lammps-cohesive.log" | awk '{print $4}')
+coh_thermo=$(thermo_of "$WORK/lammps-cohesive.log")
 field() { tr ' ' '\n' <<< "$1" | sed -n "s/^$2=//p"; }
 same=$(grep '^cohpack variant=no-adhesion' "$WORK/cohpack.txt")
 full=$(grep '^cohpack variant=full-model' "$WORK/cohpack.txt")
+cohesive=$(grep '^cohpack variant=cohesive' "$WORK/cohpack.txt")
 
 lmp_rate=$(awk -v n="$lmp_atoms" -v s="$lmp_steps" -v t="$lmp_seconds" 'BEGIN{printf "%.4e", n*s/t}')
 same_rate=$(field "$same" particle_steps_per_s)
@@ -83,5 +88,28 @@ printf '  %-52s %s  (%s s wall, %s CPU)\n' "cohpack, same scene (no adhesion)" "
 printf '  %-52s %s  (%s s wall, %s CPU)\n' "cohpack, full model (adhesion, stored history)" "$full_rate" \
     "$(field "$full" seconds)" "$(field "$full" cpu_use)"
 echo "(CPU = the share of the wall time the process got: below 100 % the machine was busy)"
+# The cohesive line: the adhesive state without its history, DMT in LAMMPS, the full law in cohpack.
+coh_rate=$(awk -v n="$lmp_atoms" -v s="$lmp_steps" -v t="$coh_seconds" 'BEGIN{printf "%.4e", n*s/t}')
+read -r _ _ cc0 cp0 _ _ <<< "$(head -n1 <<< "$coh_thermo")"
+read -r _ _ cc1 cp1 ck1 _ <<< "$(tail -n1 <<< "$coh_thermo")"
+echo
+echo "cohesive line (the adhesive state at P* = 1 tiled, at rest, no history; not the same law, see README.md)"
+printf '%-28s %10s %16s %10s %16s %16s %16s\n' "" contacts_0 pressure_0 contacts_end pressure_end kinetic_end particle_steps/s
+printf '%-28s %10s %16s %10s %16s %16s %16s\n' "lammps (dmt)" "$cc0" "$cp0" "$cc1" "$cp1" "$ck1" "$coh_rate"
+printf '%-28s %10s %16s %10s %16s %16s %16s\n' "cohpack (full law)" \
+    "$(field "$cohesive" contacts_start)" "$(field "$cohesive" pressure_start)" \
+    "$(field "$cohesive" contacts_end)" "$(field "$cohesive" pressure_end)" \
+    "$(field "$cohesive" kinetic_end)" "$(field "$cohesive" particle_steps_per_s)"
+awk -v a="$(field "$cohesive" particle_steps_per_s)" -v b="$coh_rate" \
+    'BEGIN{printf "ratio cohpack-cohesive/lammps-dmt = %.3f (not the same law: beside the comparison)\n", a/b}'
+echo
+
+# A ratio only where both codes timed a loaded packing: each keeps its contacts within 5 %.
+kept() { awk -v a="$1" -v b="$2" 'BEGIN{exit !(b >= 0.95 * a && b <= 1.05 * a)}'; }
+if ! kept "$c0" "$c1" || ! kept "$(field "$same" contacts_start)" "$(field "$same" contacts_end)"; then
+    echo "no ratio: the contacts changed by more than 5 % during the timed steps (lammps $c0 -> $c1," \
+        "cohpack $(field "$same" contacts_start) -> $(field "$same" contacts_end)): the codes were not timed on a loaded packing"
+    exit 2
+fi
 awk -v a="$full_rate" -v b="$lmp_rate" 'BEGIN{printf "ratio cohpack-full-model/lammps = %.3f\n", a/b}'
 awk -v a="$same_rate" -v b="$lmp_rate" 'BEGIN{printf "ratio cohpack/lammps = %.3f\n", a/b}'
