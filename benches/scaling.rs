@@ -178,15 +178,20 @@ fn bench_scaling(c: &mut Criterion) {
         }
         if wants("dynamics-step") {
             group.throughput(per_call("dynamics-step"));
-            let mut p = packing.clone();
-            let mut it = Integrator::new(law, DynamicsParams::default(), &mut p)
-                .expect("the integrator starts");
             let load = Load::Isotropic { pressure: FROM };
+            // Every measured call starts from the stored state (its set-up, the neighbour list, not
+            // timed), so the calls are alike whatever their number.
             group.bench_function(BenchmarkId::new("dynamics-step", n), |b| {
-                b.iter(|| {
-                    it.run(&mut p, &load, 0.0, STEP_BATCH)
-                        .expect("the state steps")
-                })
+                b.iter_batched_ref(
+                    || {
+                        let mut p = packing.clone();
+                        let it = Integrator::new(law, DynamicsParams::default(), &mut p)
+                            .expect("the integrator starts");
+                        (p, it)
+                    },
+                    |(p, it)| it.run(p, &load, 0.0, STEP_BATCH).expect("the state steps"),
+                    BatchSize::LargeInput,
+                )
             });
         }
         if wants("neighbour-rebuild") {

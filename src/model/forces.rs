@@ -8,10 +8,9 @@
 //! Sums run in pair order, so the result depends on the configuration only. With more than one thread
 //! and a large list ([`PARALLEL_PAIRS`]) the loop runs in two passes: the pairs in parallel chunks (each
 //! pair's force and history, `pair_interaction`), then each disk gathers its pairs' forces in
-//! increasing pair order ([`super::neighbors::NeighborList::incidence`]) and the virial is summed in
-//! pair order: the same operations in the same order as the sequential loop, hence the same bits
-//! whatever the number of threads. The per-pair buffer costs memory traffic: on the 2-vCPU machine of
-//! `validation/scaling.md` two threads were slower than one (validation/scaling.md).
+//! increasing pair order ([`super::neighbors::NeighborList::incidence`]). The virial is summed in
+//! partial sums of [`CHUNK`] consecutive pairs, added in chunk order, by both loops: the same
+//! operations in the same order, hence the same bits whatever the number of threads.
 //!
 //! `ROLLING` and `ADHESION` are compile-time switches: a scene without rolling resistance or adhesion
 //! runs a loop with that physics compiled out.
@@ -24,8 +23,8 @@ use rayon::prelude::*;
 /// Lists with at least this many pairs are evaluated in parallel (when the pool has threads).
 pub const PARALLEL_PAIRS: usize = 16_384;
 
-/// Pairs per parallel work item.
-const CHUNK: usize = 2048;
+/// Pairs per parallel work item, and per partial sum of the virial.
+pub const CHUNK: usize = 2048;
 
 /// Forces, torques and contact virial of one evaluation.
 #[derive(Clone, Debug, Default)]
@@ -224,42 +223,56 @@ fn sequential_loop<const ROLLING: bool, const ADHESION: bool>(
     } = list;
     let mut unused = 0.0;
     let mut virial = [0.0f64; 4];
+    let mut partial = [0.0f64; 4];
     let mut contacts = 0usize;
-    for k in 0..pairs.len() {
-        let rolling = if ROLLING {
-            &mut rolling_moment[k]
-        } else {
-            &mut unused
-        };
-        let Some(([fx, fy, lx, ly, ti, tj], contact)) = pair_interaction::<ROLLING, ADHESION>(
-            scene,
-            pairs[k],
-            shift[k],
-            dashpot[k],
-            &mut in_contact[k],
-            &mut tangential_force[k],
-            rolling,
-        ) else {
-            continue;
-        };
-        let [i, j] = pairs[k];
-        let (i, j) = (i as usize, j as usize);
-        contacts += usize::from(contact);
-        if contact {
-            out.torque[i] -= ti;
-            out.torque[j] += tj;
+    // The virial in partial sums of CHUNK pairs, added in order: the parallel loop's sums.
+    for first in (0..pairs.len()).step_by(CHUNK) {
+        for k in first..(first + CHUNK).min(pairs.len()) {
+            let rolling = if ROLLING {
+                &mut rolling_moment[k]
+            } else {
+                &mut unused
+            };
+            let Some(([fx, fy, lx, ly, ti, tj], contact)) = pair_interaction::<ROLLING, ADHESION>(
+                scene,
+                pairs[k],
+                shift[k],
+                dashpot[k],
+                &mut in_contact[k],
+                &mut tangential_force[k],
+                rolling,
+            ) else {
+                continue;
+            };
+            let [i, j] = pairs[k];
+            let (i, j) = (i as usize, j as usize);
+            contacts += usize::from(contact);
+            if contact {
+                out.torque[i] -= ti;
+                out.torque[j] += tj;
+            }
+            out.force[j][0] += fx;
+            out.force[j][1] += fy;
+            out.force[i][0] -= fx;
+            out.force[i][1] -= fy;
+            partial[0] += fx * lx;
+            partial[1] += fx * ly;
+            partial[2] += fy * lx;
+            partial[3] += fy * ly;
         }
-        out.force[j][0] += fx;
-        out.force[j][1] += fy;
-        out.force[i][0] -= fx;
-        out.force[i][1] -= fy;
-        virial[0] += fx * lx;
-        virial[1] += fx * ly;
-        virial[2] += fy * lx;
-        virial[3] += fy * ly;
+        add_partial(&mut virial, &mut partial);
     }
     out.virial = virial;
     out.contacts = contacts;
+}
+
+/// `total += partial`, then `partial = 0`.
+#[inline]
+fn add_partial(total: &mut [f64; 4], partial: &mut [f64; 4]) {
+    for (t, p) in total.iter_mut().zip(partial.iter_mut()) {
+        *t += *p;
+        *p = 0.0;
+    }
 }
 
 /// Two passes (module docs): the pairs in parallel chunks, then the disks gather in pair order.
@@ -281,16 +294,18 @@ fn parallel_loop<const ROLLING: bool, const ADHESION: bool>(
     } = list;
     let (pairs, shift, dashpot) = (&*pairs, &*shift, &*dashpot);
     let pair_force = &mut out.pair_force;
-    pair_force.clear();
+    // Every slot is written by pass 1: no clearing pass over the buffer.
     pair_force.resize(pairs.len(), [0.0; 6]);
-    // Pass 1: every pair, the non-interacting ones left at zero.
+    // Pass 1: every pair (the non-interacting ones set to zero), with each chunk's contacts and
+    // partial virial.
     let chunk = |c: usize, f: &mut [[f64; 6]], inc: &mut [bool], tf: &mut [f64], rm: &mut [f64]| {
         let mut unused = 0.0;
         let mut contacts = 0usize;
+        let mut partial = [0.0f64; 4];
         for (m, slot) in f.iter_mut().enumerate() {
             let k = c * CHUNK + m;
             let rolling = if ROLLING { &mut rm[m] } else { &mut unused };
-            if let Some((value, contact)) = pair_interaction::<ROLLING, ADHESION>(
+            *slot = match pair_interaction::<ROLLING, ADHESION>(
                 scene,
                 pairs[k],
                 shift[k],
@@ -299,28 +314,36 @@ fn parallel_loop<const ROLLING: bool, const ADHESION: bool>(
                 &mut tf[m],
                 rolling,
             ) {
-                *slot = value;
-                contacts += usize::from(contact);
-            }
+                Some((value, contact)) => {
+                    contacts += usize::from(contact);
+                    let [fx, fy, lx, ly, _, _] = value;
+                    partial[0] += fx * lx;
+                    partial[1] += fx * ly;
+                    partial[2] += fy * lx;
+                    partial[3] += fy * ly;
+                    value
+                }
+                None => [0.0; 6],
+            };
         }
-        contacts
+        (contacts, partial)
     };
     let f = pair_force.par_chunks_mut(CHUNK);
     let inc = in_contact.par_chunks_mut(CHUNK);
     let tf = tangential_force.par_chunks_mut(CHUNK);
-    let contacts: usize = if ROLLING {
+    let chunks: Vec<(usize, [f64; 4])> = if ROLLING {
         f.zip(inc)
             .zip(tf)
             .zip(rolling_moment.par_chunks_mut(CHUNK))
             .enumerate()
             .map(|(c, (((f, inc), tf), rm))| chunk(c, f, inc, tf, rm))
-            .sum()
+            .collect()
     } else {
         f.zip(inc)
             .zip(tf)
             .enumerate()
             .map(|(c, ((f, inc), tf))| chunk(c, f, inc, tf, &mut []))
-            .sum()
+            .collect()
     };
     // Pass 2: each disk sums its pairs in increasing pair order, as the sequential loop does (a
     // non-interacting pair adds +0.0, which changes no sum that starts at +0.0).
@@ -347,13 +370,12 @@ fn parallel_loop<const ROLLING: bool, const ADHESION: bool>(
                 }
             }
         });
-    // The virial in pair order.
+    // The chunks' partial virials in chunk order, as the sequential loop adds them.
     let mut virial = [0.0f64; 4];
-    for &[fx, fy, lx, ly, _, _] in pair_force {
-        virial[0] += fx * lx;
-        virial[1] += fx * ly;
-        virial[2] += fy * lx;
-        virial[3] += fy * ly;
+    let mut contacts = 0;
+    for (count, mut partial) in chunks {
+        contacts += count;
+        add_partial(&mut virial, &mut partial);
     }
     out.virial = virial;
     out.contacts = contacts;
