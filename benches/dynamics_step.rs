@@ -6,6 +6,8 @@
 //! for N = 5600 (a periodic equilibrium tiled is still an equilibrium). Variants: the full model, rolling
 //! resistance off, adhesion off, and a fixed cell: what a scene saves by not having a piece of physics.
 //!
+//! The aggregation stage: ballistic against Brownian (`aggregation_step/<kind>/5600`).
+//!
 //! Run: `cargo bench --bench dynamics_step` (one core: the step is sequential).
 
 mod common;
@@ -68,5 +70,56 @@ fn bench_steps(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps);
+/// Steps of the aggregation stage per measured call.
+const AGGREGATION_STEPS: u64 = 2000;
+
+/// The aggregation stage, ballistic against Brownian (the Langevin bath of `dynamics::bath` at the
+/// frictions of a diffusion-limited gas): `aggregate_chunk` over `AGGREGATION_STEPS` steps of the paper's
+/// N = 5600 gas, four cluster counts, from the same gas each call. Throughput in particle-steps.
+fn bench_aggregation(c: &mut Criterion) {
+    use cohpack::dynamics::bath::LangevinBath;
+    use cohpack::equilibrium::Silent;
+    use cohpack::model::law::stiffest_frequency;
+    use cohpack::protocol::aggregation::{aggregate_chunk, BathChunk, ClusterCheck};
+    use cohpack::protocol::gas;
+    let mut group = c.benchmark_group("aggregation_step");
+    group.sample_size(10);
+    let law = LawParams::paper(0.005);
+    let n = 5600;
+    let mut rng = rand_pcg::Pcg64::new(1, 0);
+    let v0 = gas::escape_velocity(&law);
+    let base = gas::granular_gas(n, 0.36, v0, law.range(), &mut rng).unwrap();
+    let params = DynamicsParams::default();
+    let dt = params.time_step_factor / stiffest_frequency(&law, &base.grains);
+    let time = AGGREGATION_STEPS as f64 * dt;
+    let check = ClusterCheck::one_cluster(time / 4.0);
+    let kinds: [(&str, Option<f64>); 3] = [
+        ("ballistic", None),
+        ("brownian-gamma-10", Some(10.0)),
+        ("brownian-gamma-100", Some(100.0)),
+    ];
+    for (kind, friction) in kinds {
+        let bath = friction.map(|gamma| BathChunk {
+            bath: LangevinBath {
+                temperature: 0.1 * 0.5 * law.adhesion_force * law.adhesion_range,
+                friction: gamma,
+                steps: ((0.05 / gamma / dt).round() as u64).max(1),
+                seed: 1,
+                sample: 0,
+            },
+            steps_before: 0,
+        });
+        group.throughput(Throughput::Elements(n as u64 * AGGREGATION_STEPS));
+        group.bench_function(BenchmarkId::new(kind, n), |b| {
+            b.iter_batched_ref(
+                || base.clone(),
+                |p| aggregate_chunk(&law, &params, p, time, check, 0.0, bath, &mut Silent).unwrap(),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_steps, bench_aggregation);
 criterion_main!(benches);

@@ -193,6 +193,7 @@ fn aggregation_ends_with_one_cluster() {
             50.0,
             ClusterCheck::one_cluster(1.0),
             0.0,
+            None,
             &mut Silent,
         )
         .unwrap();
@@ -218,7 +219,17 @@ fn aggregation_can_end_when_the_largest_cluster_holds_a_fraction_of_the_disks() 
         largest_fraction: 0.9,
     };
     let mut early = gas.clone();
-    let o = aggregate_chunk(&law, &params, &mut early, 2000.0, check, 0.0, &mut Silent).unwrap();
+    let o = aggregate_chunk(
+        &law,
+        &params,
+        &mut early,
+        2000.0,
+        check,
+        0.0,
+        None,
+        &mut Silent,
+    )
+    .unwrap();
     assert!(o.done);
     assert!(o.clusters.largest >= 54, "{:?}", o.clusters);
     assert!(
@@ -238,6 +249,7 @@ fn aggregation_can_end_when_the_largest_cluster_holds_a_fraction_of_the_disks() 
         checks * check.interval,
         ClusterCheck::one_cluster(1.0),
         0.0,
+        None,
         &mut Silent,
     )
     .unwrap();

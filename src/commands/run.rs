@@ -14,8 +14,9 @@ use crate::io::rundir::{
     RunError, StateRow,
 };
 use crate::io::snapshot::{self, SnapshotData};
+use crate::model::law::stiffest_frequency;
 use crate::model::{LawParams, Load, Packing};
-use crate::protocol::aggregation::{aggregate_chunk, ChunkOutcome};
+use crate::protocol::aggregation::{aggregate_chunk, BathChunk, ChunkOutcome};
 use crate::protocol::{gas, plan, PlannedState};
 use crate::statics::equilibrator::{StabilityCheck, StaticEquilibrator};
 use crate::statics::fire::FireEquilibrator;
@@ -301,6 +302,7 @@ fn run_sample_prefixed(
     let mut packing = checkpoint_packing(config, &checkpoint, &checkpoint_path)?;
     let mut sample = SampleRun {
         config,
+        sample: k,
         law: config.law.params(),
         dir,
         checkpoint_path,
@@ -394,6 +396,8 @@ fn checkpoint_packing(
 /// aggregation and every state, and its progress lines.
 struct SampleRun<'a> {
     config: &'a Config,
+    /// The sample's index in its ensemble (its RNG stream).
+    sample: usize,
     law: LawParams,
     dir: &'a Path,
     checkpoint_path: PathBuf,
@@ -407,16 +411,32 @@ impl SampleRun<'_> {
     fn aggregate(&mut self, packing: &mut Packing) -> Result<(), RunError> {
         let config = self.config;
         let a = &config.aggregation;
+        let params = a.dynamics(&config.dynamics);
+        let dt = params.time_step_factor / stiffest_frequency(&self.law, &packing.grains);
+        let bath = a.bath(&self.law, dt, config.sample.seed, self.sample as u64);
+        if let Some(bath) = &bath {
+            bath.validate(dt).map_err(|e| {
+                RunError::Config(ConfigError::Value {
+                    key: format!("aggregation.{}", e.key),
+                    expected: e.expected,
+                    got: e.got,
+                })
+            })?;
+        }
         self.log.stage("aggregation".into(), None);
         loop {
             let t0 = Instant::now();
             let outcome = aggregate_chunk(
                 &self.law,
-                &a.dynamics(&config.dynamics),
+                &params,
                 packing,
                 a.checkpoint_interval,
                 a.cluster_check(),
                 0.0,
+                bath.map(|bath| BathChunk {
+                    bath,
+                    steps_before: self.checkpoint.aggregation_steps,
+                }),
                 &mut self.log,
             )
             .map_err(|e| {

@@ -363,5 +363,6 @@ fn kick(p: &mut Packing, forces: &ForceState, drag: f64, half: f64) {
     }
 }
 
+pub mod bath;
 pub mod equilibrator;
 pub use equilibrator::DynamicEquilibrator;

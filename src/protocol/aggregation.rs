@@ -1,4 +1,5 @@
-//! Ballistic aggregation at fixed cell until one cluster remains (docs/MODEL.md section 7.2).
+//! Aggregation at fixed cell until one cluster remains (docs/MODEL.md section 7.2): ballistic (the
+//! paper's, no bath) or Brownian (the gas in a Langevin bath, [`crate::dynamics::bath`]).
 //!
 //! The gas evolves with the dynamics, no drag and no barostat; every `check_interval` of simulated time
 //! the clusters of bonded disks (`h < D0`) are counted, and the stage ends when there is one. On request
@@ -12,6 +13,7 @@
 //! ([`Packing::spatial_order`]): the next chunk's force loop, and the consolidation after the last one,
 //! read neighbours' data from nearby memory (a function of the state alone, so resuming keeps the bits).
 
+use crate::dynamics::bath::LangevinBath;
 use crate::dynamics::{DynamicsParams, Integrator};
 use crate::equilibrium::{DynamicsError, Monitor, Progress};
 use crate::model::clusters::{find_clusters, Clusters};
@@ -53,7 +55,17 @@ pub struct ChunkOutcome {
     pub steps: u64,
 }
 
-/// Run aggregation for at most `chunk_time`, stopping early when the stage is over.
+/// The bath of a Brownian aggregation, with the aggregation's step count before the chunk (the key of
+/// its random numbers).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BathChunk {
+    pub bath: LangevinBath,
+    pub steps_before: u64,
+}
+
+/// Run aggregation for at most `chunk_time`, stopping early when the stage is over; with a bath, every
+/// `bath.steps` steps of the dynamics sit between two half `O` steps ([`crate::dynamics::bath`]).
+#[allow(clippy::too_many_arguments)]
 pub fn aggregate_chunk(
     law: &LawParams,
     params: &DynamicsParams,
@@ -61,6 +73,7 @@ pub fn aggregate_chunk(
     chunk_time: f64,
     check: ClusterCheck,
     drag: f64,
+    bath: Option<BathChunk>,
     monitor: &mut dyn Monitor,
 ) -> Result<ChunkOutcome, DynamicsError> {
     let mut it = Integrator::new(*law, *params, packing)?;
@@ -73,7 +86,21 @@ pub fn aggregate_chunk(
         if check.done(&clusters, n) {
             break;
         }
-        it.run(packing, &Load::FixedCell, drag, steps_per_check)?;
+        match bath {
+            None => it.run(packing, &Load::FixedCell, drag, steps_per_check)?,
+            Some(BathChunk { bath, steps_before }) => {
+                let mut left = steps_per_check;
+                while left > 0 {
+                    let k = left.min(bath.steps);
+                    let half = 0.5 * k as f64 * it.dt;
+                    let step = steps_before + it.steps;
+                    bath.apply(packing, half, step, 0);
+                    it.run(packing, &Load::FixedCell, drag, k)?;
+                    bath.apply(packing, half, step, 1);
+                    left -= k;
+                }
+            }
+        }
         clusters = find_clusters(packing, &it.list, range);
         monitor.update(&Progress {
             time: packing.time,
@@ -91,10 +118,41 @@ pub fn aggregate_chunk(
     })
 }
 
-/// Ballistic aggregation (docs/MODEL.md section 7.2).
+/// How the gas moves while it aggregates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AggregationKind {
+    /// Free flight between collisions (the paper's).
+    #[default]
+    Ballistic,
+    /// In a Langevin bath ([`crate::dynamics::bath`]).
+    Brownian,
+}
+
+impl AggregationKind {
+    pub fn is_ballistic(&self) -> bool {
+        *self == AggregationKind::Ballistic
+    }
+}
+
+/// The aggregation stage (docs/MODEL.md section 7.2).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AggregationConfig {
+    /// `ballistic` (the default, the paper's) or `brownian` (a Langevin bath during this stage only).
+    #[serde(skip_serializing_if = "AggregationKind::is_ballistic")]
+    pub kind: AggregationKind,
+    /// Brownian only: the bath temperature `kT` in units of the adhesion energy `F0 D0 / 2` (below 1
+    /// a bond does not break thermally in practice).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bath_temperature: Option<f64>,
+    /// Brownian only: the bath friction `gamma` (1/T0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f64>,
+    /// Brownian only: simulated time between two updates of the bath (T0); unset, `0.05 / friction`
+    /// (so that `friction x interval = 0.05`), at least one step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bath_interval: Option<f64>,
     /// Give up if more than one cluster remains after this simulated time (T0).
     pub max_time: f64,
     /// Simulated time between two cluster counts (T0).
@@ -122,6 +180,26 @@ impl AggregationConfig {
         }
     }
 
+    /// The bath of sample `sample` of seed `seed` under `law` with the aggregation's time step `dt`;
+    /// `None` for a ballistic aggregation.
+    pub fn bath(&self, law: &LawParams, dt: f64, seed: u64, sample: u64) -> Option<LangevinBath> {
+        if self.kind.is_ballistic() {
+            return None;
+        }
+        let friction = self.friction.unwrap_or(f64::NAN);
+        let interval = self.bath_interval.unwrap_or(0.05 / friction);
+        Some(LangevinBath {
+            temperature: self.bath_temperature.unwrap_or(f64::NAN)
+                * 0.5
+                * law.adhesion_force
+                * law.adhesion_range,
+            friction,
+            steps: ((interval / dt).round() as u64).max(1),
+            seed,
+            sample,
+        })
+    }
+
     /// The dynamics of the aggregation: `dynamics` with this stage's time step factor.
     pub fn dynamics(&self, dynamics: &DynamicsParams) -> DynamicsParams {
         DynamicsParams {
@@ -134,6 +212,10 @@ impl AggregationConfig {
 impl Default for AggregationConfig {
     fn default() -> Self {
         AggregationConfig {
+            kind: AggregationKind::Ballistic,
+            bath_temperature: None,
+            friction: None,
+            bath_interval: None,
             max_time: 20000.0,
             check_interval: 1.0,
             checkpoint_interval: 50.0,
@@ -151,6 +233,44 @@ impl AggregationConfig {
         positive("checkpoint_interval", self.checkpoint_interval)?;
         if let Some(factor) = self.time_step_factor {
             positive("time_step_factor", factor)?;
+        }
+        match self.kind {
+            AggregationKind::Brownian => {
+                let needed = |key: &str, value: Option<f64>, what: &str| match value {
+                    Some(v) => positive(key, v),
+                    None => check(
+                        key,
+                        f64::NAN,
+                        &format!("{what} (needed by kind = \"brownian\")"),
+                        |_| false,
+                    ),
+                };
+                needed(
+                    "bath_temperature",
+                    self.bath_temperature,
+                    "a temperature > 0 in units of F0 D0 / 2",
+                )?;
+                needed("friction", self.friction, "a friction rate > 0 (1/T0)")?;
+                if let Some(interval) = self.bath_interval {
+                    positive("bath_interval", interval)?;
+                }
+            }
+            AggregationKind::Ballistic => {
+                for (key, value) in [
+                    ("bath_temperature", self.bath_temperature),
+                    ("friction", self.friction),
+                    ("bath_interval", self.bath_interval),
+                ] {
+                    if let Some(v) = value {
+                        check(
+                            key,
+                            v,
+                            "no value: the key belongs to kind = \"brownian\"",
+                            |_| false,
+                        )?;
+                    }
+                }
+            }
         }
         check(
             "largest_cluster_fraction",

@@ -21,6 +21,7 @@ pub fn aggregating_gas(law: &LawParams, n: usize, seed: u128, time: f64) -> Pack
         time,
         ClusterCheck::one_cluster(1.0),
         0.0,
+        None,
         &mut Silent,
     )
     .unwrap();
