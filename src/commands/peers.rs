@@ -648,6 +648,20 @@ mod tests {
         assert!(tsuji_restitution(2.0).is_none());
     }
 
+    /// The LAMMPS input of `p` under `law` with the test's time step, run length and 4 radius types.
+    fn input(p: &Packing, law: &LawParams, normal: NormalModel) -> Result<String, String> {
+        lammps_input(
+            p,
+            law,
+            &DynamicsParams::default(),
+            1e-4,
+            10,
+            "x.data",
+            4,
+            normal,
+        )
+    }
+
     fn small() -> Packing {
         let grains = Grains::from_radii(vec![0.25, 0.5, 0.33, 0.4]);
         let mut p = Packing::at_rest(
@@ -687,19 +701,9 @@ mod tests {
         let p = scene_packing(&small(), 1);
         assert!(p.velocity.iter().all(|v| *v == [0.0; 2]) && p.contacts.is_empty());
         let law = scene_law();
-        let input = lammps_input(
-            &p,
-            &law,
-            &DynamicsParams::default(),
-            1e-4,
-            10,
-            "x.data",
-            4,
-            NormalModel::Hooke,
-        )
-        .unwrap();
-        assert_eq!(input.matches("pair_coeff").count(), 10);
-        let first = input
+        let text = input(&p, &law, NormalModel::Hooke).unwrap();
+        assert_eq!(text.matches("pair_coeff").count(), 10);
+        let first = text
             .lines()
             .find(|l| l.starts_with("pair_coeff 1 1"))
             .unwrap();
@@ -710,17 +714,7 @@ mod tests {
         assert!((k - law.rolling_stiffness / 0.125f64.powi(2)).abs() < 1e-9);
         let mu: f64 = words[sds + 3].parse().unwrap();
         assert!((mu - law.rolling_friction / 0.125).abs() < 1e-12);
-        assert!(lammps_input(
-            &p,
-            &LawParams::paper(0.005),
-            &DynamicsParams::default(),
-            1e-4,
-            10,
-            "x",
-            4,
-            NormalModel::Hooke
-        )
-        .is_err());
+        assert!(input(&p, &LawParams::paper(0.005), NormalModel::Hooke).is_err());
     }
 
     #[test]
@@ -737,28 +731,8 @@ mod tests {
         let k = 4.0 / 3.0 * (modulus / 2.0) * (reff * rest).sqrt();
         assert!((k - law.normal_stiffness).abs() < 1e-9 * law.normal_stiffness);
         let p = scene_packing(&small(), 1);
-        let input = lammps_input(
-            &p,
-            &law,
-            &DynamicsParams::default(),
-            1e-4,
-            10,
-            "x.data",
-            4,
-            NormalModel::Dmt,
-        )
-        .unwrap();
-        assert_eq!(input.matches(" dmt ").count(), 10);
-        assert!(lammps_input(
-            &p,
-            &scene_law(),
-            &DynamicsParams::default(),
-            1e-4,
-            10,
-            "x",
-            4,
-            NormalModel::Dmt
-        )
-        .is_err());
+        let text = input(&p, &law, NormalModel::Dmt).unwrap();
+        assert_eq!(text.matches(" dmt ").count(), 10);
+        assert!(input(&p, &scene_law(), NormalModel::Dmt).is_err());
     }
 }
