@@ -455,3 +455,40 @@ fn a_corrupted_or_foreign_checkpoint_stops_a_resume_with_the_file_named() {
         .to_string();
     assert!(e.contains("state-000.json"), "{e}");
 }
+
+/// A Brownian aggregation needs its bath's temperature and friction, and a ballistic one takes no bath key:
+/// both refused with the key named.
+#[test]
+fn the_bath_keys_are_required_by_a_brownian_aggregation_and_refused_by_a_ballistic_one() {
+    let e = config_error(
+        "",
+        &["aggregation.kind=brownian", "aggregation.friction=10"],
+    );
+    assert!(
+        e.contains("aggregation.bath_temperature") && e.contains("brownian"),
+        "{e}"
+    );
+    let e = config_error(
+        "",
+        &[
+            "aggregation.kind=brownian",
+            "aggregation.bath_temperature=0.1",
+        ],
+    );
+    assert!(e.contains("aggregation.friction"), "{e}");
+    let e = config_error("", &["aggregation.friction=10"]);
+    assert!(
+        e.contains("aggregation.friction") && e.contains("brownian"),
+        "{e}"
+    );
+    let ok = Config::from_toml(
+        "",
+        "test.toml",
+        &[
+            "aggregation.kind=brownian".into(),
+            "aggregation.bath_temperature=0.1".into(),
+            "aggregation.friction=10".into(),
+        ],
+    );
+    assert!(ok.is_ok(), "{:?}", ok.err());
+}

@@ -238,12 +238,11 @@ impl AggregationConfig {
             AggregationKind::Brownian => {
                 let needed = |key: &str, value: Option<f64>, what: &str| match value {
                     Some(v) => positive(key, v),
-                    None => check(
-                        key,
-                        f64::NAN,
-                        &format!("{what} (needed by kind = \"brownian\")"),
-                        |_| false,
-                    ),
+                    None => Err(InvalidParameter {
+                        key: key.into(),
+                        expected: format!("{what} (needed by kind = \"brownian\")"),
+                        got: "no value".into(),
+                    }),
                 };
                 needed(
                     "bath_temperature",
