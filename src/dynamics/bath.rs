@@ -6,7 +6,7 @@
 //! Integration: the splitting `O(tau/2) [velocity Verlet]^k O(tau/2)` with `tau = k dt` (Bussi and
 //! Parrinello, Phys. Rev. E 75, 056707 (2007), applied every `k` steps). The `O` step is the exact
 //! solution of the Ornstein-Uhlenbeck process over its interval, `v <- c v + sqrt((1 - c^2) kT / m) xi`,
-//! `c = exp(-gamma tau / 2)`, `xi` standard normal: correct for any `gamma tau`, and the deterministic
+//! `c = exp(-gamma tau / 2)`, `xi` standard normal: exact for any `gamma tau`, and the deterministic
 //! part is the model's own dynamics untouched. With `k = 1` it is Bussi and Parrinello's scheme, correct
 //! for any `gamma dt`; with `k > 1` the splitting error grows as `(gamma tau)^2` and
 //! [`LangevinBath::validate`] requires `gamma tau <= 0.1`. Acting every `k` steps keeps its cost (three
@@ -17,7 +17,7 @@
 //! since the gas), in disk order on one thread. So a resumed run and any thread count see the same
 //! numbers, and no generator state has to be saved.
 
-use crate::model::params::{check, positive, InvalidParameter};
+use crate::model::params::{check, InvalidParameter};
 use crate::model::Packing;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -37,12 +37,10 @@ pub struct LangevinBath {
 }
 
 impl LangevinBath {
-    /// Positive values, and `gamma tau <= 0.1` with `tau = steps dt` where the bath acts less often
-    /// than every step (at every step the scheme is Bussi and Parrinello's itself, correct for any
-    /// `gamma dt`).
+    /// `gamma tau <= 0.1` with `tau = steps dt` where the bath acts less often than every step (at
+    /// every step the scheme is Bussi and Parrinello's itself, correct for any `gamma dt`). The
+    /// temperature and friction themselves are checked with the config's keys.
     pub fn validate(&self, dt: f64) -> Result<(), InvalidParameter> {
-        positive("bath_temperature", self.temperature)?;
-        positive("friction", self.friction)?;
         if self.steps > 1 {
             check(
                 "bath_interval",
