@@ -20,6 +20,8 @@
 //! - `newton-iteration`: `solve_increment` limited to one iteration on the increment P* = 1 -> 1.3335
 //!   (tolerance 0, so it never stops before iterating): pair pattern, symbolic analysis,
 //!   factorisation, solve (GMRES on the true tangent) and the line search's evaluations;
+//!   `newton-iteration-reused` the same iteration of an increment whose pair list is the last
+//!   one's (its symbolic analyses kept, [`cohpack::statics::linear::TangentCache`]);
 //!   `newton-iteration-lu` the same with the sparse LU of the true tangent;
 //! - `moduli`: the relaxed and affine moduli of the state on both branches (`statics::moduli`);
 //! - `fire-iteration`: a FIRE 2.0 run of exactly `FIRE_ITERATIONS` iterations (tolerance 0) from the state;
@@ -45,8 +47,10 @@ use cohpack::model::{LawParams, Load, Packing};
 use cohpack::statics::assemble::StaticProblem;
 use cohpack::statics::fire::{FireEquilibrator, FireParams};
 use cohpack::statics::limit::{limit_load, LimitLoad};
-use cohpack::statics::linear::{LinearSolver, TangentSolver};
-use cohpack::statics::newton::{marquardt_damping, solve_increment, NewtonParams};
+use cohpack::statics::linear::{LinearSolver, TangentCache, TangentSolver};
+use cohpack::statics::newton::{
+    marquardt_damping, solve_increment, solve_increment_with, NewtonParams,
+};
 use common::load;
 use criterion::{
     criterion_group, criterion_main, BatchSize, BenchmarkGroup, BenchmarkId, Criterion, Throughput,
@@ -248,9 +252,10 @@ fn bench_scaling(c: &mut Criterion) {
             });
         }
         drop(problem);
-        for (id, linear) in [
-            ("newton-iteration", LinearSolver::Ldlt),
-            ("newton-iteration-lu", LinearSolver::Lu),
+        for (id, linear, reused) in [
+            ("newton-iteration", LinearSolver::Ldlt, false),
+            ("newton-iteration-reused", LinearSolver::Ldlt, true),
+            ("newton-iteration-lu", LinearSolver::Lu, false),
         ] {
             if !wants(id) {
                 continue;
@@ -262,6 +267,17 @@ fn bench_scaling(c: &mut Criterion) {
                 linear,
                 ..Default::default()
             };
+            if reused {
+                // The increment after one on the same pair list: the analyses are kept.
+                let mut cache = TangentCache::default();
+                solve_increment_with(&step, 0.0, &params, &mut cache);
+                let (_, report) = solve_increment_with(&step, 0.0, &params, &mut cache);
+                eprintln!("{id} N = {n}: {:?}, {}", report.linear, report.outcome);
+                group.bench_function(BenchmarkId::new(id, n), |b| {
+                    b.iter(|| solve_increment_with(&step, 0.0, &params, &mut cache))
+                });
+                continue;
+            }
             let (_, report) = solve_increment(&step, 0.0, &params);
             eprintln!(
                 "{id} N = {n}: {} iteration(s), {} factorisation(s), {:?}, residual {:.2e} F1, {}",

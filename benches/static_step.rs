@@ -48,6 +48,8 @@ fn equilibrators(law: LawParams) -> Vec<(&'static str, Box<dyn Equilibrator>)> {
                 tolerance: 1e-4,
                 check_interval: 200,
                 max_time: 5000.0,
+                strain_guard: None,
+                tangents: Default::default(),
             }),
         ),
     ]

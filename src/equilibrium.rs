@@ -40,6 +40,10 @@ pub struct EquilibriumReport {
 pub struct SolverCounts {
     pub newton_iterations: u64,
     pub factorisations: u64,
+    /// Symbolic analyses of the tangent (orderings and symbolic factorisations): one per increment
+    /// whose pair list differs from the last one's, none where it is kept.
+    #[serde(default)]
+    pub symbolic_analyses: u64,
     /// Relaxations (dynamics or FIRE) run because Newton stalled or found an unstable state.
     pub relaxations: u64,
     /// Unstable equilibria found (and pushed off along their lowest mode).

@@ -97,6 +97,8 @@ fn aggregate(law: &LawParams) -> Packing {
         tolerance: 1e-9,
         check_interval: 200,
         max_time: 500.0,
+        strain_guard: None,
+        tangents: Default::default(),
     };
     let r = e
         .equilibrate(&mut p, Load::Isotropic { pressure: 0.05 }, &mut Silent)

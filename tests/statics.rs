@@ -430,6 +430,8 @@ mod equilibrator {
             tolerance,
             check_interval: 200,
             max_time: 500.0,
+            strain_guard: None,
+            tangents: Default::default(),
         }
     }
 
@@ -496,13 +498,24 @@ mod equilibrator {
         let (nx, ny) = (8usize, 8usize);
         let mut p = super::triangular_crystal(nx, ny, 1.0 - 1e-5);
         let pressure = 2.0;
-        let r = equilibrator(law, 1e-10)
+        let mut e = equilibrator(law, 1e-10);
+        let r = e
             .equilibrate(&mut p, Load::Isotropic { pressure }, &mut Silent)
             .unwrap();
         assert!(r.equilibrium, "{r:?}");
         assert_eq!(r.counts.relaxations, 0, "{r:?}");
         assert!(r.counts.newton_iterations <= 10, "{r:?}");
         assert_eq!(r.stability.unwrap().verdict, Verdict::Stable, "{r:?}");
+        assert_eq!(r.counts.symbolic_analyses, 1, "{r:?}");
+        // Unloading it a little is elastic too, on the same pairs: Newton alone, on the analyses kept
+        // from the step before.
+        let mut q = p.clone();
+        let u = e
+            .equilibrate(&mut q, Load::Isotropic { pressure: 1.5 }, &mut Silent)
+            .unwrap();
+        assert!(u.equilibrium && u.counts.relaxations == 0, "{u:?}");
+        assert_eq!(u.counts.symbolic_analyses, 0, "{u:?}");
+        assert!(q.cell.lengths[0] > p.cell.lengths[0]);
         let mut d = 1.0;
         for _ in 0..50 {
             d = 1.0 - (pressure * d / 3f64.sqrt() + 1.0) / law.normal_stiffness;
@@ -805,5 +818,41 @@ mod linear {
         assert_eq!(report.linear.symbolic, 1, "{:?}", report.linear);
         assert_eq!(report.linear.lu_fallbacks, 0, "{:?}", report.linear);
         assert_eq!(report.linear.factorisations, report.iterations);
+    }
+
+    /// The next increment on the same pair list reuses the analyses and finds the same equilibrium
+    /// to the bit; one whose pair list differs (another margin) builds them again.
+    #[test]
+    fn the_next_increment_on_the_same_pairs_reuses_the_symbolic_analyses() {
+        use cohpack::statics::linear::TangentCache;
+        use cohpack::statics::newton::NewtonParams;
+        use cohpack::statics::newton::{solve_increment, solve_increment_with, NewtonOutcome};
+        let law = LawParams::paper(0.005);
+        let p = triangular_crystal(8, 8, 1.0 - 1e-5);
+        let params = NewtonParams::default();
+        let first = StaticProblem::new(law, Load::Isotropic { pressure: 2.0 }, &p, 0.05);
+        let mut cache = TangentCache::default();
+        let (q1, r1) = solve_increment_with(&first, 1e-10, &params, &mut cache);
+        assert_eq!(r1.outcome, NewtonOutcome::Converged);
+        assert_eq!(r1.linear.symbolic, 1);
+        // The next load on the same state: the same pairs.
+        let next = StaticProblem::new(law, Load::Isotropic { pressure: 2.5 }, &p, 0.05);
+        assert_eq!(next.pair_indices(), first.pair_indices());
+        let (q2, r2) = solve_increment_with(&next, 1e-10, &params, &mut cache);
+        assert_eq!(r2.outcome, NewtonOutcome::Converged);
+        assert_eq!(r2.linear.symbolic, 0, "{:?}", r2.linear);
+        assert_eq!(r2.linear.factorisations, r2.iterations);
+        assert_eq!(cache.reused, 1);
+        let (fresh, rf) = solve_increment(&next, 1e-10, &params);
+        assert_eq!(rf.linear.symbolic, 1);
+        assert_eq!(q2, fresh, "the kept analyses give the fresh solve's bits");
+        assert_ne!(q1, q2);
+        // A wider margin takes more pairs: the analyses are built again.
+        let wider = StaticProblem::new(law, Load::Isotropic { pressure: 2.5 }, &p, 0.9);
+        assert_ne!(wider.pair_indices(), next.pair_indices());
+        let (_, rw) = solve_increment_with(&wider, 1e-10, &params, &mut cache);
+        assert_eq!(rw.outcome, NewtonOutcome::Converged);
+        assert_eq!(rw.linear.symbolic, 1, "{:?}", rw.linear);
+        assert_eq!(cache.reused, 1);
     }
 }

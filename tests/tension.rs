@@ -35,6 +35,8 @@ fn static_equilibrator(law: LawParams, budget: f64) -> StaticEquilibrator {
         tolerance: c.equilibrium.tolerance,
         check_interval: c.equilibrium.check_interval,
         max_time: budget,
+        strain_guard: None,
+        tangents: Default::default(),
     }
 }
 
@@ -93,6 +95,42 @@ fn stepwise_tension_of_a_bonded_crystal_finds_its_analytic_strength_with_both_eq
             r.steps
         );
     }
+}
+
+/// Beyond the strength the static equilibrator's relaxation stretches the cell without end: with a
+/// strain guard it stops just past the guard, long before its budget, and the state is not in
+/// equilibrium.
+#[test]
+fn the_static_strain_guard_ends_a_runaway_relaxation_at_the_guard() {
+    use cohpack::equilibrium::Equilibrator;
+    use cohpack::model::Load;
+    let law = LawParams::paper(0.0);
+    let crystal = bonded_crystal(&law);
+    let load = Load::Isotropic {
+        pressure: -1.5 * SQRT3,
+    };
+    let guard = 0.01;
+    let budget = 400.0;
+    let mut eq = StaticEquilibrator {
+        strain_guard: Some(guard),
+        ..static_equilibrator(law, budget)
+    };
+    let mut p = crystal.clone();
+    let r = eq.equilibrate(&mut p, load, &mut Silent).unwrap();
+    let strain = p.cell.linear_strain(crystal.cell.lengths);
+    println!(
+        "guarded: strain {strain:.4e} after {:.1} T0",
+        r.simulated_time
+    );
+    assert!(!r.equilibrium);
+    assert!(strain > guard && strain < 3.0 * guard, "strain {strain}");
+    assert!(r.simulated_time < 0.5 * budget, "{} T0", r.simulated_time);
+    // Unguarded, the same relaxation runs for its whole budget and stretches farther.
+    let mut free = static_equilibrator(law, budget);
+    let mut q = crystal.clone();
+    let r = free.equilibrate(&mut q, load, &mut Silent).unwrap();
+    assert!(!r.equilibrium && r.simulated_time >= budget);
+    assert!(q.cell.linear_strain(crystal.cell.lengths) > 3.0 * guard);
 }
 
 #[test]

@@ -185,6 +185,13 @@ pub const COSTS: &[Cost] = &[
         cap: None,
     },
     Cost {
+        id: "newton-iteration-reused",
+        what: "the same iteration of an increment on the last one's pair list: symbolic analyses kept (statics::linear::TangentCache)",
+        per_call: 1,
+        sizes: &SIZES,
+        cap: None,
+    },
+    Cost {
         id: "newton-iteration-lu",
         what: "the same iteration with the sparse LU of the true tangent (`LinearSolver::Lu`)",
         per_call: 1,

@@ -869,6 +869,8 @@ pub fn static_equilibrator(config: &Config) -> StaticEquilibrator {
         tolerance: e.tolerance,
         check_interval: e.check_interval,
         max_time: e.max_time,
+        strain_guard: None,
+        tangents: Default::default(),
     }
 }
 

@@ -937,6 +937,8 @@ fn equilibrate(
             tolerance: 1e-4,
             check_interval: 200,
             max_time: 2000.0,
+            strain_guard: None,
+            tangents: Default::default(),
         }
         .equilibrate(packing, load, &mut Silent)
     } else {

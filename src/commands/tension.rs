@@ -564,7 +564,11 @@ impl StateTests<'_> {
                 .strength
         });
         let pt_stepwise_static = options.stepwise_static.then(|| {
-            let mut eq = static_equilibrator(config, options.static_budget);
+            // A tension beyond the strength ends at the runaway strain, not on the budget.
+            let mut eq = StaticEquilibrator {
+                strain_guard: Some(stepwise.max_strain),
+                ..static_equilibrator(config, options.static_budget)
+            };
             let params = StepwiseParams {
                 require_stable: true,
                 ..stepwise

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Columns of `states.csv`.
-pub const STATE_COLUMNS: [&str; 28] = [
+pub const STATE_COLUMNS: [&str; 29] = [
     "index",
     "stage",
     "p_star",
@@ -44,6 +44,7 @@ pub const STATE_COLUMNS: [&str; 28] = [
     "stable",
     "newton_iterations",
     "factorisations",
+    "symbolic_analyses",
     "relaxations",
     "max_strain_rate",
     "mean_strain_rate",
@@ -175,6 +176,7 @@ impl StateRow {
         cells.extend([
             c.newton_iterations.to_string(),
             c.factorisations.to_string(),
+            c.symbolic_analyses.to_string(),
             c.relaxations.to_string(),
             format!("{:.4e}", self.max_strain_rate),
             format!("{:.4e}", self.mean_strain_rate),

@@ -24,6 +24,13 @@ impl Cell {
         self.lengths[0] * self.lengths[1]
     }
 
+    /// Linear strain `max_k |ln(L_k / L_k^ref)|` of this cell from one of edge lengths `reference`.
+    pub fn linear_strain(&self, reference: [f64; 2]) -> f64 {
+        (0..2)
+            .map(|k| (self.lengths[k] / reference[k]).ln().abs())
+            .fold(0.0, f64::max)
+    }
+
     /// Real coordinates of a reduced vector.
     #[inline(always)]
     pub fn to_real(&self, s: [f64; 2]) -> [f64; 2] {

@@ -37,9 +37,7 @@ use serde::Serialize;
 
 /// Linear cell strain `max_k |ln(L_k / L_k^ref)|` of `packing` from `reference` (cell edge lengths).
 pub fn cell_strain(packing: &Packing, reference: [f64; 2]) -> f64 {
-    (0..2)
-        .map(|k| (packing.cell.lengths[k] / reference[k]).ln().abs())
-        .fold(0.0, f64::max)
+    packing.cell.linear_strain(reference)
 }
 
 /// Mean isotropic strain `(ln(L_1/L_1^ref) + ln(L_2/L_2^ref)) / 2` (positive in extension).
@@ -213,6 +211,71 @@ fn try_tension(
 /// A stability check of an equilibrium state under a load.
 pub type StabilityCheckFn = dyn Fn(&Packing, Load) -> StabilitySummary;
 
+/// The tries of one stepwise test, each recorded and shown as it is done.
+struct Tries<'a> {
+    check: Option<&'a StabilityCheckFn>,
+    reference: [f64; 2],
+    params: &'a StepwiseParams,
+    monitor: &'a mut dyn Monitor,
+    on_step: &'a mut dyn FnMut(&TensionStep),
+    steps: Vec<TensionStep>,
+}
+
+impl Tries<'_> {
+    /// Try `tension` from `from` with `equilibrator`, record the step, and return the state reached
+    /// if it was sustained.
+    fn at(
+        &mut self,
+        equilibrator: &mut dyn Equilibrator,
+        from: &Packing,
+        tension: f64,
+        bisection: bool,
+    ) -> Option<Packing> {
+        let (p, loss, spent) = try_tension(
+            equilibrator,
+            self.check,
+            from,
+            tension,
+            self.reference,
+            self.params,
+            self.monitor,
+        );
+        let step = TensionStep {
+            tension,
+            bisection,
+            loss: loss.clone(),
+            strain: cell_strain(&p, self.reference),
+            solid_fraction: p.solid_fraction(),
+            simulated_time: spent,
+        };
+        (self.on_step)(&step);
+        self.steps.push(step);
+        loss.is_none().then_some(p)
+    }
+
+    /// Bisect between the sustained tension `sustained.0` (its state `sustained.1`, replaced by each
+    /// newly sustained one) and the lost one `lost`, until `lost - sustained <= precision lost` or
+    /// `max_bisections` tries; returns the lowest tension found lost.
+    fn bisect(
+        &mut self,
+        equilibrator: &mut dyn Equilibrator,
+        sustained: &mut (f64, Packing),
+        mut lost: f64,
+    ) -> f64 {
+        for _ in 0..self.params.max_bisections {
+            if lost - sustained.0 <= self.params.precision * lost {
+                break;
+            }
+            let t = 0.5 * (sustained.0 + lost);
+            match self.at(equilibrator, &sustained.1, t, true) {
+                Some(p) => *sustained = (t, p),
+                None => lost = t,
+            }
+        }
+        lost
+    }
+}
+
 /// The stepwise tension test of `unloaded` (an equilibrium state at a small pressure) with
 /// `equilibrator` (module docs). With `params.require_stable`, a state the equilibrator returns without
 /// a stability check (the static one does so when Newton did not converge from a state that meets the
@@ -227,78 +290,38 @@ pub fn stepwise_tension(
     on_step: &mut dyn FnMut(&TensionStep),
 ) -> StepwiseResult {
     let reference = unloaded.cell.lengths;
-    let mut steps = Vec::new();
+    let mut tries = Tries {
+        check,
+        reference,
+        params,
+        monitor,
+        on_step,
+        steps: Vec::new(),
+    };
     let mut sustained = (0.0, unloaded.clone());
     let mut lost_at = None;
-    let mut record = |steps: &mut Vec<TensionStep>,
-                      tension: f64,
-                      bisection: bool,
-                      p: &Packing,
-                      loss: &Option<Loss>,
-                      spent: f64| {
-        let step = TensionStep {
-            tension,
-            bisection,
-            loss: loss.clone(),
-            strain: cell_strain(p, reference),
-            solid_fraction: p.solid_fraction(),
-            simulated_time: spent,
-        };
-        on_step(&step);
-        steps.push(step);
-    };
     // The geometric sequence.
     let mut t = params.first;
     for _ in 0..params.max_steps {
-        let (p, loss, spent) = try_tension(
-            equilibrator,
-            check,
-            &sustained.1,
-            t,
-            reference,
-            params,
-            monitor,
-        );
-        record(&mut steps, t, false, &p, &loss, spent);
-        if loss.is_some() {
-            lost_at = Some(t);
-            break;
+        match tries.at(equilibrator, &sustained.1, t, false) {
+            Some(p) => sustained = (t, p),
+            None => {
+                lost_at = Some(t);
+                break;
+            }
         }
-        sustained = (t, p);
         t *= params.growth;
     }
     // Bisection between the last sustained and the first lost tension.
-    if let Some(mut t_b) = lost_at {
-        for _ in 0..params.max_bisections {
-            let t_a = sustained.0;
-            if t_b - t_a <= params.precision * t_b {
-                break;
-            }
-            let t = 0.5 * (t_a + t_b);
-            let (p, loss, spent) = try_tension(
-                equilibrator,
-                check,
-                &sustained.1,
-                t,
-                reference,
-                params,
-                monitor,
-            );
-            record(&mut steps, t, true, &p, &loss, spent);
-            if loss.is_some() {
-                t_b = t;
-            } else {
-                sustained = (t, p);
-            }
-        }
-        lost_at = Some(t_b);
+    if let Some(lost) = lost_at {
+        lost_at = Some(tries.bisect(equilibrator, &mut sustained, lost));
     }
     let (strength, state) = sustained;
     StepwiseResult {
         strength,
         lost_at,
         strain_at_strength: mean_strain(&state, reference),
-        steps,
+        steps: tries.steps,
         state,
     }
 }

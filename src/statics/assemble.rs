@@ -269,6 +269,15 @@ impl StaticProblem {
         (dofs, if self.has_cell_dofs() { 8 } else { 6 })
     }
 
+    /// The pairs of the increment's list, in order: with [`StaticProblem::dofs`] they fix
+    /// [`StaticProblem::pattern`], so two problems with the same pairs and unknowns share it.
+    pub fn pair_indices(&self) -> Vec<[u32; 2]> {
+        self.pairs
+            .iter()
+            .map(|p| [p.i as u32, p.j as u32])
+            .collect()
+    }
+
     /// The (row, column) of every stiffness value that [`StaticProblem::evaluate`] returns, in order:
     /// the full local block of every pair of the list (zeros where a pair is out of range), then the
     /// two external-load entries of the cell. The pattern is fixed for the problem, so a symbolic

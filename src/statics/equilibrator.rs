@@ -37,7 +37,8 @@
 
 use super::assemble::StaticProblem;
 use super::fire::{FireEquilibrator, FireParams};
-use super::newton::{relative_residual, solve_increment, NewtonOutcome, NewtonParams};
+use super::linear::TangentCache;
+use super::newton::{relative_residual, solve_increment_with, NewtonOutcome, NewtonParams};
 use super::stability::{sparse_stability, StabilityReport};
 use crate::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
 use crate::equilibrium::{
@@ -226,8 +227,15 @@ pub struct StaticEquilibrator {
     pub tolerance: f64,
     /// Steps between two checks of the criterion during a relaxation.
     pub check_interval: u64,
-    /// Longest relaxation time spent on one state (T0) before giving up on it.
+    /// Longest relaxation time spent on one state (T0) before giving up on it; 0: Newton alone (a
+    /// state Newton does not bring to equilibrium is returned as it is, not relaxed).
     pub max_time: f64,
+    /// A relaxation stops as soon as the cell's linear strain since the start of the call exceeds
+    /// this ([`crate::model::Cell::linear_strain`]): a tension beyond the strength, whose cell would
+    /// otherwise stretch for the whole budget. `None`: no guard.
+    pub strain_guard: Option<f64>,
+    /// The symbolic analyses of the last increment, reused by the next while its pair list holds.
+    pub tangents: TangentCache,
 }
 
 impl StaticEquilibrator {
@@ -286,6 +294,7 @@ impl StaticEquilibrator {
     /// of [`StaticParams::relaxation_cell_mass_below`] when `light_cell`.
     /// `elapsed` is the relaxation time this state has had before (T0): the drag waits for what is left
     /// of `dynamics.drag_delay`, as in the dynamic ramp.
+    /// `reference` is the cell's edge lengths at the start of the step, for the strain guard.
     #[allow(clippy::too_many_arguments)]
     fn relax(
         &self,
@@ -295,8 +304,11 @@ impl StaticEquilibrator {
         tolerance: f64,
         time: f64,
         elapsed: f64,
+        reference: [f64; 2],
         monitor: &mut dyn Monitor,
     ) -> Result<EquilibriumReport, SolverError> {
+        let guard = self.strain_guard.unwrap_or(f64::INFINITY);
+        let runaway = |p: &Packing| p.cell.linear_strain(reference) > guard;
         match self.params.relaxation {
             Relaxation::Dynamic => {
                 let physical = match self.params.relaxation_masses {
@@ -326,7 +338,7 @@ impl StaticEquilibrator {
                             check_interval: self.check_interval,
                             max_time: time,
                         }
-                        .equilibrate(packing, load, monitor)
+                        .equilibrate_unless(packing, load, monitor, &runaway)
                     };
                 let start = packing.clone();
                 let fast = self.params.relaxation_time_step_factor;
@@ -395,6 +407,7 @@ impl Equilibrator for StaticEquilibrator {
         let mut last_stability: Option<StabilityReport> = None;
         let newton = self.newton();
         let light_cell = self.starts_near(load, packing)?;
+        let reference = packing.cell.lengths;
         let mut try_newton = true;
         loop {
             // Newton from the current state, re-referenced while it keeps moving beyond its margin.
@@ -403,9 +416,11 @@ impl Equilibrator for StaticEquilibrator {
                 let (candidate, outcome) = loop {
                     let problem = StaticProblem::new(self.law, load, packing, self.params.margin);
                     let before = relative_residual(&problem, &vec![0.0; problem.dofs()]);
-                    let (q, report) = solve_increment(&problem, self.tolerance, &newton);
+                    let (q, report) =
+                        solve_increment_with(&problem, self.tolerance, &newton, &mut self.tangents);
                     counts.newton_iterations += report.iterations as u64;
                     counts.factorisations += report.factorisations as u64;
+                    counts.symbolic_analyses += report.linear.symbolic as u64;
                     // No time steps in a Newton try: the relaxations report their own steps, and a
                     // monitor that counts the steps since its last update would count them twice.
                     monitor.update(&Progress {
@@ -448,13 +463,18 @@ impl Equilibrator for StaticEquilibrator {
                     handoff = self.tolerance;
                 }
             }
-            if packing.time - start >= self.max_time {
+            if packing.time - start >= self.max_time
+                || packing.cell.linear_strain(reference)
+                    > self.strain_guard.unwrap_or(f64::INFINITY)
+            {
                 break;
             }
             counts.relaxations += 1;
             let time = relaxation_time.min(self.max_time - (packing.time - start));
             let elapsed = packing.time - start;
-            let r = self.relax(packing, load, light_cell, handoff, time, elapsed, monitor)?;
+            let r = self.relax(
+                packing, load, light_cell, handoff, time, elapsed, reference, monitor,
+            )?;
             steps += r.steps;
             strain_rate.join(&r.strain_rate);
             // A relaxation with nothing to do at the lowest level: the state meets the criterion as

@@ -26,8 +26,9 @@
 //!
 //! The symbolic analyses (the sparse structure of `A` and of its lower triangle, the ordering, the
 //! symbolic Cholesky, and the symbolic LU if one is needed) depend only on the increment's pair list:
-//! they are built once per [`super::assemble::StaticProblem`] and every iteration only refills the
-//! values in place.
+//! they are built once per pattern and every iteration only refills the values in place; a
+//! [`TangentCache`] keeps them from one increment to the next while the pair list holds, and builds
+//! them again (counted in [`LinearCounts::symbolic`]) when a pair enters or leaves it.
 
 // Loops over an unknown's index that read several parallel arrays at once are clearer as index loops.
 #![allow(clippy::needless_range_loop)]
@@ -142,6 +143,75 @@ pub struct TangentSolver {
     schur_inverse: [[f64; 2]; 2],
     work: MemBuffer,
     pub counts: LinearCounts,
+}
+
+/// The tangent solver of the last increment, kept for the next: its symbolic analyses (structures,
+/// ordering, symbolic Cholesky and LU) hold as long as the next increment has the same pairs and
+/// unknowns ([`StaticProblem::pair_indices`]), as it has while no pair enters or leaves the list (an
+/// elastic step, most unloading and tension steps). Other pairs, or another [`LinearSolver`], build
+/// them again.
+#[derive(Default)]
+pub struct TangentCache {
+    kept: Option<Kept>,
+    /// Has [`TangentCache::solver`] handed out the kept solver since the last
+    /// [`TangentCache::take_counts`]?
+    handed_out: bool,
+    /// Increments that found the analyses of the one before them and reused them.
+    pub reused: usize,
+}
+
+/// One entry of a problem's pattern ([`StaticProblem::pattern`]).
+type Pattern = Pair<usize, usize>;
+
+/// A solver with what it was built for.
+struct Kept {
+    pairs: Vec<[u32; 2]>,
+    dofs: usize,
+    pattern: Vec<Pair<usize, usize>>,
+    solver: TangentSolver,
+}
+
+impl TangentCache {
+    /// A solver for `problem` and its pattern ([`StaticProblem::pattern`]): the kept one, its
+    /// per-increment state and counts reset, if it was built for the same pairs, unknowns and kind;
+    /// else a new one, kept in its place.
+    pub fn solver(
+        &mut self,
+        problem: &StaticProblem,
+        kind: LinearSolver,
+    ) -> Result<(&[Pattern], &mut TangentSolver), String> {
+        let pairs = problem.pair_indices();
+        let fits = matches!(&self.kept, Some(k) if k.solver.kind == kind
+            && k.dofs == problem.dofs() && k.pairs == pairs);
+        if fits {
+            self.reused += 1;
+        } else {
+            self.kept = None;
+            let pattern = problem.pattern();
+            let solver = TangentSolver::with_pattern(problem, &pattern, kind)?;
+            self.kept = Some(Kept {
+                pairs,
+                dofs: problem.dofs(),
+                pattern,
+                solver,
+            });
+        }
+        self.handed_out = true;
+        let kept = self.kept.as_mut().expect("a solver was just kept");
+        if fits {
+            kept.solver.start_increment();
+        }
+        Ok((&kept.pattern, &mut kept.solver))
+    }
+
+    /// The counts of the solver handed out since the last call, if one was.
+    pub fn take_counts(&mut self) -> Option<LinearCounts> {
+        let handed_out = std::mem::replace(&mut self.handed_out, false);
+        match &self.kept {
+            Some(k) if handed_out => Some(k.solver.counts),
+            _ => None,
+        }
+    }
 }
 
 /// Position of `node` in a sorted neighbour list.
@@ -338,6 +408,15 @@ impl TangentSolver {
                 ..LinearCounts::default()
             },
         })
+    }
+
+    /// Start a new increment on the same pattern: no factorisation yet, GMRES trusted again, the
+    /// counts from zero (no symbolic analysis: they are reused).
+    fn start_increment(&mut self) {
+        self.ldlt_ok = false;
+        self.lu_current = false;
+        self.krylov_failed = false;
+        self.counts = LinearCounts::default();
     }
 
     /// Number of unknowns.

@@ -27,7 +27,7 @@
 //! relaxation when Newton stalls.
 
 use super::assemble::StaticProblem;
-use super::linear::{LinearCounts, LinearSolver, TangentSolver};
+use super::linear::{LinearCounts, LinearSolver, TangentCache};
 use crate::model::law::Tangent as TangentKind;
 use serde::Serialize;
 
@@ -178,21 +178,32 @@ pub fn solve_increment(
     tolerance: f64,
     params: &NewtonParams,
 ) -> (Vec<f64>, NewtonReport) {
-    let mut tangent = None;
-    let (q, mut report) = iterate(problem, tolerance, params, &mut tangent);
-    if let Some(t) = &tangent {
-        report.linear = t.counts;
-        report.factorisations = t.counts.factorisations;
+    solve_increment_with(problem, tolerance, params, &mut TangentCache::default())
+}
+
+/// As [`solve_increment`], with the symbolic analyses of `cache` where the pattern is the one they
+/// were built for (a sequence of increments on the same pair list analyses it once).
+pub fn solve_increment_with(
+    problem: &StaticProblem,
+    tolerance: f64,
+    params: &NewtonParams,
+    cache: &mut TangentCache,
+) -> (Vec<f64>, NewtonReport) {
+    cache.take_counts();
+    let (q, mut report) = iterate(problem, tolerance, params, cache);
+    if let Some(counts) = cache.take_counts() {
+        report.linear = counts;
+        report.factorisations = counts.factorisations;
     }
     (q, report)
 }
 
-/// The iterations of [`solve_increment`]; the tangent's solver, once built, is left in `tangent`.
+/// The iterations of [`solve_increment_with`], with the tangent's solver from `cache`.
 fn iterate(
     problem: &StaticProblem,
     tolerance: f64,
     params: &NewtonParams,
-    tangent: &mut Option<TangentSolver>,
+    cache: &mut TangentCache,
 ) -> (Vec<f64>, NewtonReport) {
     // faer's own threads were slower than one at these sizes on 2 cores (N = 1400: 40 ms against
     // 5 ms per factorisation), and one thread keeps the bits independent of the machine.
@@ -230,9 +241,8 @@ fn iterate(
         let reason = "non-finite residual at the start".to_string();
         return (q, diverged(reason, 0, 0, relative));
     }
-    let pattern = problem.pattern();
-    let tangent = match TangentSolver::with_pattern(problem, &pattern, params.linear) {
-        Ok(t) => tangent.insert(t),
+    let (pattern, tangent) = match cache.solver(problem, params.linear) {
+        Ok(kept) => kept,
         Err(reason) => return (q, diverged(reason, 0, 0, relative)),
     };
     // The weights of the merit: cell rows as the stresses they stand for.
@@ -263,7 +273,7 @@ fn iterate(
         }
         // Marquardt's scaling: the damping of each degree of freedom is its own diagonal stiffness, so
         // forces, moments and cell strains are damped alike whatever their units.
-        marquardt_damping(&pattern, &eval.stiffness, lambda, &mut damping);
+        marquardt_damping(pattern, &eval.stiffness, lambda, &mut damping);
         if let Err(reason) = tangent.factorise(&eval.stiffness, &damping) {
             return (q, diverged(reason, iteration, factorisations, relative));
         }
