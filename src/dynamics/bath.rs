@@ -10,7 +10,10 @@
 //! part is the model's own dynamics untouched. With `k = 1` it is Bussi and Parrinello's scheme, correct
 //! for any `gamma dt`; with `k > 1` the splitting error grows as `(gamma tau)^2` and
 //! [`LangevinBath::validate`] requires `gamma tau <= 0.1`. Acting every `k` steps keeps its cost (three
-//! normal numbers per disk per `O` step) a small part of a step.
+//! normal numbers per disk per `O` step) a small part of a step. Two `O` steps in a row, the closing
+//! half of one interval and the opening half of the next, are one `O` step of the summed duration (the
+//! Ornstein-Uhlenbeck update composes exactly: `c = c_1 c_2` and the variances add), so a run of
+//! intervals draws once per interval: `O(tau/2) V^k O(tau) V^k ... O(tau) V^k O(tau/2)`.
 //!
 //! Random numbers: each `O` step draws from its own generator, seeded by a hash of the sample's seed,
 //! the sample index, and the global index of the step it is applied at (the aggregation's step count
@@ -52,26 +55,50 @@ impl LangevinBath {
         Ok(())
     }
 
-    /// One `O` step of duration `duration` on every disk, drawn from the generator of global step
-    /// `step` and half `half` (0 before the Verlet steps, 1 after).
-    pub fn apply(&self, packing: &mut Packing, duration: f64, step: u64, half: u64) {
+    /// `sqrt(kT / m_i)` and `sqrt(kT / I_i)` of every disk: the spread of its velocity and spin in the
+    /// bath, fixed for a chunk of steps (the disks keep their masses).
+    pub fn thermal_scales(&self, packing: &Packing) -> Vec<[f64; 2]> {
+        let g = &packing.grains;
+        (0..packing.len())
+            .map(|i| {
+                [
+                    (self.temperature * g.inv_mass[i]).sqrt(),
+                    (self.temperature * g.inv_inertia[i]).sqrt(),
+                ]
+            })
+            .collect()
+    }
+
+    /// One `O` step of duration `duration` on every disk (`scales` from
+    /// [`LangevinBath::thermal_scales`]), drawn from the generator of global step `step` and slot
+    /// `slot` (0: the `O` step before the Verlet steps that start at `step`, 1: the one that closes a
+    /// chunk there).
+    pub fn apply(
+        &self,
+        packing: &mut Packing,
+        scales: &[[f64; 2]],
+        duration: f64,
+        step: u64,
+        slot: u64,
+    ) {
         let c = (-self.friction * duration).exp();
         let spread = (1.0 - c * c).max(0.0).sqrt();
         let mut rng =
-            rand_pcg::Pcg64Mcg::seed_from_u64(key(self.seed, self.sample, 2 * step + half));
-        let g = &packing.grains;
-        for i in 0..packing.velocity.len() {
-            let v_scale = spread * (self.temperature * g.inv_mass[i]).sqrt();
-            let w_scale = spread * (self.temperature * g.inv_inertia[i]).sqrt();
+            rand_pcg::Pcg64Mcg::seed_from_u64(key(self.seed, self.sample, 2 * step + slot));
+        for ((v, w), s) in packing
+            .velocity
+            .iter_mut()
+            .zip(packing.angular_velocity.iter_mut())
+            .zip(scales)
+        {
             let xi: [f64; 3] = [
                 StandardNormal.sample(&mut rng),
                 StandardNormal.sample(&mut rng),
                 StandardNormal.sample(&mut rng),
             ];
-            let v = &mut packing.velocity[i];
-            v[0] = c * v[0] + v_scale * xi[0];
-            v[1] = c * v[1] + v_scale * xi[1];
-            packing.angular_velocity[i] = c * packing.angular_velocity[i] + w_scale * xi[2];
+            v[0] = c * v[0] + spread * s[0] * xi[0];
+            v[1] = c * v[1] + spread * s[0] * xi[1];
+            *w = c * *w + spread * s[1] * xi[2];
         }
     }
 }

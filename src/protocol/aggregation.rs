@@ -64,7 +64,8 @@ pub struct BathChunk {
 }
 
 /// Run aggregation for at most `chunk_time`, stopping early when the stage is over; with a bath, every
-/// `bath.steps` steps of the dynamics sit between two half `O` steps ([`crate::dynamics::bath`]).
+/// `bath.steps` steps of the dynamics sit between two half `O` steps, the halves between two intervals
+/// drawn as one ([`crate::dynamics::bath`]).
 #[allow(clippy::too_many_arguments)]
 pub fn aggregate_chunk(
     law: &LawParams,
@@ -89,16 +90,19 @@ pub fn aggregate_chunk(
         match bath {
             None => it.run(packing, &Load::FixedCell, drag, steps_per_check)?,
             Some(BathChunk { bath, steps_before }) => {
+                // The closing half of each interval merged with the opening half of the next.
+                let scales = bath.thermal_scales(packing);
+                let mut owed = 0.0;
                 let mut left = steps_per_check;
                 while left > 0 {
                     let k = left.min(bath.steps);
                     let half = 0.5 * k as f64 * it.dt;
-                    let step = steps_before + it.steps;
-                    bath.apply(packing, half, step, 0);
+                    bath.apply(packing, &scales, owed + half, steps_before + it.steps, 0);
                     it.run(packing, &Load::FixedCell, drag, k)?;
-                    bath.apply(packing, half, step, 1);
+                    owed = half;
                     left -= k;
                 }
+                bath.apply(packing, &scales, owed, steps_before + it.steps, 1);
             }
         }
         clusters = find_clusters(packing, &it.list, range);
