@@ -276,6 +276,13 @@ impl StaticEquilibrator {
         Ok(carried * target.signum() >= 0.5 * target.abs())
     }
 
+    /// Has `packing`'s cell strained beyond [`StaticEquilibrator::strain_guard`] from the edge lengths
+    /// `reference`?
+    fn ran_away(&self, packing: &Packing, reference: [f64; 2]) -> bool {
+        self.strain_guard
+            .is_some_and(|guard| packing.cell.linear_strain(reference) > guard)
+    }
+
     /// Does `packing` meet the criterion under `load` as the report measures it: with the disks' own
     /// masses, the dashpots acting on the velocities it has?
     fn meets_criterion(&self, packing: &Packing, load: Load) -> Result<bool, SolverError> {
@@ -307,8 +314,7 @@ impl StaticEquilibrator {
         reference: [f64; 2],
         monitor: &mut dyn Monitor,
     ) -> Result<EquilibriumReport, SolverError> {
-        let guard = self.strain_guard.unwrap_or(f64::INFINITY);
-        let runaway = |p: &Packing| p.cell.linear_strain(reference) > guard;
+        let runaway = |p: &Packing| self.ran_away(p, reference);
         match self.params.relaxation {
             Relaxation::Dynamic => {
                 let physical = match self.params.relaxation_masses {
@@ -463,10 +469,7 @@ impl Equilibrator for StaticEquilibrator {
                     handoff = self.tolerance;
                 }
             }
-            if packing.time - start >= self.max_time
-                || packing.cell.linear_strain(reference)
-                    > self.strain_guard.unwrap_or(f64::INFINITY)
-            {
+            if packing.time - start >= self.max_time || self.ran_away(packing, reference) {
                 break;
             }
             counts.relaxations += 1;
