@@ -153,9 +153,6 @@ pub struct TangentSolver {
 #[derive(Default)]
 pub struct TangentCache {
     kept: Option<Kept>,
-    /// Has [`TangentCache::solver`] handed out the kept solver since the last
-    /// [`TangentCache::take_counts`]?
-    handed_out: bool,
     /// Increments that found the analyses of the one before them and reused them.
     pub reused: usize,
 }
@@ -196,7 +193,6 @@ impl TangentCache {
                 solver,
             });
         }
-        self.handed_out = true;
         let kept = self.kept.as_mut().expect("a solver was just kept");
         if fits {
             kept.solver.start_increment();
@@ -204,13 +200,9 @@ impl TangentCache {
         Ok((&kept.pattern, &mut kept.solver))
     }
 
-    /// The counts of the solver handed out since the last call, if one was.
-    pub fn take_counts(&mut self) -> Option<LinearCounts> {
-        let handed_out = std::mem::replace(&mut self.handed_out, false);
-        match &self.kept {
-            Some(k) if handed_out => Some(k.solver.counts),
-            _ => None,
-        }
+    /// The counts of the kept solver's increment (none where the last build failed).
+    pub fn counts(&self) -> Option<LinearCounts> {
+        self.kept.as_ref().map(|k| k.solver.counts)
     }
 }
 

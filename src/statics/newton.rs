@@ -189,9 +189,8 @@ pub fn solve_increment_with(
     params: &NewtonParams,
     cache: &mut TangentCache,
 ) -> (Vec<f64>, NewtonReport) {
-    cache.take_counts();
     let (q, mut report) = iterate(problem, tolerance, params, cache);
-    if let Some(counts) = cache.take_counts() {
+    if let Some(counts) = cache.counts() {
         report.linear = counts;
         report.factorisations = counts.factorisations;
     }
@@ -237,14 +236,15 @@ fn iterate(
             relative,
         )
     };
-    if !relative.is_finite() {
-        let reason = "non-finite residual at the start".to_string();
-        return (q, diverged(reason, 0, 0, relative));
-    }
+    // The solver first, so that every report after this point has its counts.
     let (pattern, tangent) = match cache.solver(problem, params.linear) {
         Ok(kept) => kept,
         Err(reason) => return (q, diverged(reason, 0, 0, relative)),
     };
+    if !relative.is_finite() {
+        let reason = "non-finite residual at the start".to_string();
+        return (q, diverged(reason, 0, 0, relative));
+    }
     // The weights of the merit: cell rows as the stresses they stand for.
     let weights = |q: &[f64]| -> Vec<f64> {
         let disks = 3 * problem.reference().len();
