@@ -14,7 +14,6 @@ use crate::io::rundir::{
     RunError, StateRow,
 };
 use crate::io::snapshot::{self, SnapshotData};
-use crate::model::law::stiffest_frequency;
 use crate::model::{LawParams, Load, Packing};
 use crate::protocol::aggregation::{aggregate_chunk, BathChunk, ChunkOutcome};
 use crate::protocol::{gas, plan, PlannedState};
@@ -412,7 +411,7 @@ impl SampleRun<'_> {
         let config = self.config;
         let a = &config.aggregation;
         let params = a.dynamics(&config.dynamics);
-        let dt = params.time_step_factor / stiffest_frequency(&self.law, &packing.grains);
+        let dt = params.time_step(&self.law, &packing.grains);
         let bath = a.bath(&self.law, dt, config.sample.seed, self.sample as u64);
         if let Some(bath) = &bath {
             bath.validate(dt).map_err(|e| {

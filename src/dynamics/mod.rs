@@ -70,6 +70,11 @@ pub struct DynamicsParams {
 }
 
 impl DynamicsParams {
+    /// The time step `dt = time_step_factor / omega_max` for the disks `grains` under `law`.
+    pub fn time_step(&self, law: &LawParams, grains: &crate::model::Grains) -> f64 {
+        self.time_step_factor / stiffest_frequency(law, grains)
+    }
+
     /// The cell mass `M_c` for the disks `grains`: `cell_mass` times their mean mass.
     pub fn cell_inertia(&self, grains: &crate::model::Grains) -> f64 {
         self.cell_mass * grains.mean_mass()
@@ -128,11 +133,10 @@ impl Integrator {
         params: DynamicsParams,
         packing: &mut Packing,
     ) -> Result<Self, DynamicsError> {
-        let omega = stiffest_frequency(&law, &packing.grains);
         let mut it = Integrator {
             law,
             params,
-            dt: params.time_step_factor / omega,
+            dt: params.time_step(&law, &packing.grains),
             list: NeighborList::new(params.skin),
             forces: ForceState::new(packing.len()),
             steps: 0,
