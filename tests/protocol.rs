@@ -236,6 +236,68 @@ fn crossval_runs_both_solvers_from_one_assembled_state() {
     }
 }
 
+/// `crossval --against` an ensemble made already: each sample's consolidation states, at the run's own
+/// `P*`, from its assembled state with the static solver, and the averages over the samples.
+#[test]
+fn crossval_against_an_ensemble_compares_each_sample_and_averages() {
+    use cohpack::commands::crossval::{crossval_against, ENSEMBLE_COLUMNS};
+    let dir = tempfile::tempdir().unwrap();
+    let runs = dir.path().join("runs");
+    let config = small_config(&["sample.samples=2", "protocol.final_pressure=0.0178"]);
+    run(&config, &runs, &QUIET).unwrap();
+    let out = dir.path().join("cv");
+    let compared = crossval_against(&runs, &out, &[], &QUIET).unwrap();
+    assert_eq!(compared.samples.len(), 2);
+    for (k, (sample_out, rows)) in compared.samples.iter().enumerate() {
+        assert_eq!(sample_out, &out.join(format!("sample-{k}")));
+        let dynamic = cohpack::io::rundir::RunRecord::load(&runs.join(format!("sample-{k}")))
+            .unwrap()
+            .rows;
+        assert_eq!(rows.len(), dynamic.len());
+        assert_eq!(rows[0].delta_phi(), 0.0);
+        for (r, d) in rows.iter().zip(&dynamic) {
+            assert_eq!(r.p_star, d.p_star);
+            assert_eq!(r.dynamic.solid_fraction, d.solid_fraction);
+            assert!(r.stat.equilibrium, "{r:?}");
+            assert!(r.delta_phi().abs() < 0.03, "{r:?}");
+        }
+        assert!(rows[1..]
+            .iter()
+            .all(|r| r.stat.counts.newton_iterations > 0));
+        assert!(sample_out.join("static/states.csv").exists());
+        assert!(sample_out.join("crossval.csv").exists());
+    }
+    assert_eq!(compared.ensemble.len(), 3);
+    for (i, p) in compared.ensemble.iter().enumerate() {
+        let deltas: Vec<f64> = compared
+            .samples
+            .iter()
+            .map(|(_, r)| r[i].delta_phi())
+            .collect();
+        assert_eq!(p.count[2], 2);
+        assert!((p.mean[2] - (deltas[0] + deltas[1]) / 2.0).abs() < 1e-15);
+        assert!((p.mean[2] - (p.mean[1] - p.mean[0])).abs() < 1e-12);
+    }
+    let (header, table) = read_csv(&out.join("crossval-ensemble.csv")).unwrap();
+    assert_eq!(header, ENSEMBLE_COLUMNS.to_vec());
+    assert_eq!(table.len(), 3);
+    assert!(out.join("crossval-ensemble.png").exists());
+
+    // Against a run made with the static solver: refused, naming the key.
+    let stat = dir.path().join("static-run");
+    std::fs::create_dir(&stat).unwrap();
+    let sample = runs.join("sample-0");
+    std::fs::copy(sample.join("checkpoint.json"), stat.join("checkpoint.json")).unwrap();
+    let c = Config::from_file(
+        &sample.join("config.toml"),
+        &["equilibrium.solver=static".into()],
+    )
+    .unwrap();
+    std::fs::write(stat.join("config.toml"), c.to_toml()).unwrap();
+    let err = crossval_against(&stat, &dir.path().join("cv2"), &[], &QUIET).unwrap_err();
+    assert!(err.to_string().contains("equilibrium.solver"), "{err}");
+}
+
 /// Run time against error: the reference and two variants from one assembled state, each compared
 /// state by state; the one-step traces of the three equilibrators reach the reference tolerance.
 #[test]

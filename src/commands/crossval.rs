@@ -6,19 +6,28 @@
 //! - `assembly/`: gas, aggregation and assembly at `protocol.assembly_pressure` (dynamics);
 //! - `dynamic/`, `static/`: the consolidation ramp from that assembled state with each solver;
 //! - `crossval.csv` (columns [`CROSSVAL_COLUMNS`]) and `crossval.svg` / `crossval.png`, Phi(P*) from both.
+//!
+//! With `--against RUN` the dynamic side is a run made already (`cohpack run`): the static solver runs the
+//! same consolidation states (the run's own `P*`) from the run's assembled state into `DIR/static`, and
+//! `DIR/crossval.csv` compares them. An ensemble directory is compared sample by sample
+//! (`DIR/sample-K/`, each laid out as above), and `DIR/crossval-ensemble.csv` (columns
+//! [`ENSEMBLE_COLUMNS`]) with its figure gives the mean of each quantity over the samples at each `P*`,
+//! with its standard error ([`crate::analysis::ensemble`]): a difference between the solvers that the
+//! samples share is a bias, one that changes sign between them is the path's scatter.
 
+use crate::analysis::ensemble::{average_at_equal_pressure, AveragedPoint, CurvePoint};
 use crate::commands::run::{run_plan, run_sample, RunOptions, SampleSummary};
 use crate::commands::{run_options, ArgHelp, ConfigSource, Output, Quiet, Resume};
 use crate::io::config::{Config, Solver};
 use crate::io::plot::{Chart, Series};
-use crate::io::rundir::{load_state, RunError, StateRow};
+use crate::io::rundir::{is_ensemble, load_state, sample_dirs, RunError, RunRecord, StateRow};
 use crate::io::table::write_csv;
 use crate::model::{Load, Packing};
 use crate::protocol::{ramp, PlannedState, Stage};
 use crate::statics::assemble::StaticProblem;
 use crate::statics::newton::relative_residual;
 use anyhow::Context;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Cross-validate the equilibrators: assemble one sample (dynamics), run the consolidation ramp from
 /// it with the dynamic and the static solver, re-check every dynamic state statically; writes
@@ -37,24 +46,54 @@ pub struct CrossvalArgs {
     pub resume: Resume,
     #[command(flatten)]
     pub quiet: Quiet,
+    /// Compare with a dynamic run made already (a `cohpack run` directory, or an ensemble directory
+    /// of sample-K/ runs): the static solver runs the run's consolidation states from its assembled
+    /// state. The config is the run's own (--set overrides apply to it; no CONFIG then).
+    #[arg(long, value_name = "RUN")]
+    pub against: Option<PathBuf>,
 }
 
 /// `cohpack crossval`: run the comparison and print its largest difference and the wall times.
 pub fn execute(args: CrossvalArgs) -> anyhow::Result<()> {
-    let config = args.config.load()?;
     let out = &args.output.out;
-    let rows = crossval(&config, out, &run_options(&args.resume, &args.quiet))
-        .with_context(|| format!("cross-validation into {}", out.display()))?;
+    let options = run_options(&args.resume, &args.quiet);
+    let context = || format!("cross-validation into {}", out.display());
+    let Some(run) = &args.against else {
+        let config = args.config.load()?;
+        let rows = crossval(&config, out, &options).with_context(context)?;
+        print_comparison(&out.join("crossval.csv"), &rows);
+        return Ok(());
+    };
+    if let Some(config) = &args.config.config {
+        anyhow::bail!(
+            "{}: with --against the config is the run's own ({}); give --set overrides only",
+            config.display(),
+            run.join("config.toml").display()
+        );
+    }
+    let compared = crossval_against(run, out, &args.config.set, &options).with_context(context)?;
+    for (dir, rows) in &compared.samples {
+        print_comparison(&dir.join("crossval.csv"), rows);
+    }
+    for p in &compared.ensemble {
+        println!(
+            "P* = {:.4}: {} samples, Phi dynamic {:.4}, static {:.4}, static - dynamic {:+.4} ± {:.4}",
+            p.p_star, p.count[0], p.mean[0], p.mean[1], p.mean[2], p.err[2]
+        );
+    }
+    Ok(())
+}
+
+fn print_comparison(csv: &Path, rows: &[CrossRow]) {
     let worst = rows.iter().map(|r| r.delta_phi().abs()).fold(0.0, f64::max);
     let wall = |f: fn(&CrossRow) -> f64| rows.iter().skip(1).map(f).sum::<f64>();
     let (wd, ws) = (wall(|r| r.dynamic.wall_s), wall(|r| r.stat.wall_s));
     println!(
         "{}: {} states, largest |Phi_static - Phi_dynamic| = {worst:.4}; consolidation wall time dynamic {wd:.1} s, static {ws:.1} s (x{:.2})",
-        out.join("crossval.csv").display(),
+        csv.display(),
         rows.len(),
         wd / ws
     );
-    Ok(())
 }
 
 /// Columns of `crossval.csv`.
@@ -179,17 +218,47 @@ pub fn crossval(
             options,
         )?);
     }
+    compare(
+        config,
+        &Ramp {
+            dir: &out.join("dynamic"),
+            start: &start,
+            assembled: &assembled.rows[0],
+            rows: &ramps[0].rows,
+        },
+        &ramps[1].rows,
+        out,
+    )
+}
+
+/// The dynamic side of a comparison: its run directory, its assembled state (packing and row) and
+/// its consolidation rows, in the order of the plan.
+struct Ramp<'a> {
+    dir: &'a Path,
+    start: &'a Packing,
+    assembled: &'a StateRow,
+    rows: &'a [StateRow],
+}
+
+/// Pair the dynamic ramp with the static one state by state (the assembled state first, the same for
+/// both), re-check every dynamic state with the static residual, and write `out/crossval.csv` and the
+/// figure.
+fn compare(
+    config: &Config,
+    dynamic: &Ramp,
+    stat: &[StateRow],
+    out: &Path,
+) -> Result<Vec<CrossRow>, RunError> {
     let law = config.law.params();
-    let first = assembled.rows[0].clone();
     let mut rows = Vec::new();
-    for (k, (d, s)) in std::iter::once((&first, &first))
-        .chain(ramps[0].rows.iter().zip(&ramps[1].rows))
+    for (k, (d, s)) in std::iter::once((dynamic.assembled, dynamic.assembled))
+        .chain(dynamic.rows.iter().zip(stat))
         .enumerate()
     {
         let packing = if k == 0 {
-            start.clone()
+            dynamic.start.clone()
         } else {
-            load_state(&out.join("dynamic"), d.index)?
+            load_state(dynamic.dir, d.index)?
         };
         let problem =
             StaticProblem::new(law, Load::Isotropic { pressure: d.p_star }, &packing, 0.0);
@@ -226,4 +295,164 @@ pub fn crossval(
     }
     .save(&out.join("crossval"))?;
     Ok(rows)
+}
+
+/// Columns of `crossval-ensemble.csv`: at each `P*`, the number of samples, then the mean over them
+/// and its standard error of Phi (dynamic, static), of their difference and of z (dynamic, static).
+pub const ENSEMBLE_COLUMNS: [&str; 12] = [
+    "p_star",
+    "samples",
+    "phi_dynamic",
+    "phi_dynamic_error",
+    "phi_static",
+    "phi_static_error",
+    "delta_phi",
+    "delta_phi_error",
+    "z_dynamic",
+    "z_dynamic_error",
+    "z_static",
+    "z_static_error",
+];
+
+/// What `crossval --against` compared: each run's rows (with the directory they were written to) and,
+/// for an ensemble, the averages at each `P*` (quantities: Phi dynamic, Phi static, their difference,
+/// z dynamic, z static; empty for a single run).
+#[derive(Clone, Debug)]
+pub struct Compared {
+    pub samples: Vec<(PathBuf, Vec<CrossRow>)>,
+    pub ensemble: Vec<AveragedPoint>,
+}
+
+/// Cross-validate the dynamic run (or ensemble) `run` with the static solver into `out` (module docs);
+/// `set` overrides keys of the run's config for the static side.
+pub fn crossval_against(
+    run: &Path,
+    out: &Path,
+    set: &[String],
+    options: &RunOptions,
+) -> Result<Compared, RunError> {
+    if !is_ensemble(run) {
+        let rows = against_one(run, out, set, options)?;
+        return Ok(Compared {
+            samples: vec![(out.to_path_buf(), rows)],
+            ensemble: Vec::new(),
+        });
+    }
+    let mut samples = Vec::new();
+    for (k, dir) in sample_dirs(run)? {
+        let sample_out = out.join(format!("sample-{k}"));
+        let rows = against_one(&dir, &sample_out, set, options)?;
+        samples.push((sample_out, rows));
+    }
+    let curves: Vec<Vec<CurvePoint>> = samples
+        .iter()
+        .map(|(_, rows)| {
+            rows.iter()
+                .map(|r| CurvePoint {
+                    stage: r.dynamic.stage.clone(),
+                    p_star: r.p_star,
+                    values: vec![
+                        r.dynamic.solid_fraction,
+                        r.stat.solid_fraction,
+                        r.delta_phi(),
+                        r.dynamic.z,
+                        r.stat.z,
+                    ],
+                })
+                .collect()
+        })
+        .collect();
+    let ensemble = average_at_equal_pressure(&curves);
+    let cells: Vec<Vec<String>> = ensemble
+        .iter()
+        .map(|p| {
+            let mut cells = vec![format!("{:.6}", p.p_star), p.count[0].to_string()];
+            for q in 0..5 {
+                cells.push(format!("{:.6}", p.mean[q]));
+                cells.push(format!("{:.6}", p.err[q]));
+            }
+            cells
+        })
+        .collect();
+    write_csv(
+        &out.join("crossval-ensemble.csv"),
+        &ENSEMBLE_COLUMNS,
+        &cells,
+    )?;
+    let mean_curve = |q: usize, label: &str| Series {
+        label: label.into(),
+        points: ensemble.iter().map(|p| (p.p_star, p.mean[q])).collect(),
+    };
+    Chart {
+        title: "Consolidation, mean over the samples: dynamic against static",
+        x_label: "P* = a P / F0 (log scale)",
+        y_label: "mean solid fraction Phi",
+        series: &[
+            mean_curve(0, "dynamic ramp"),
+            mean_curve(1, "static solver"),
+        ],
+    }
+    .save(&out.join("crossval-ensemble"))?;
+    Ok(Compared { samples, ensemble })
+}
+
+/// One run against the static solver: its assembled state and its consolidation states.
+fn against_one(
+    run: &Path,
+    out: &Path,
+    set: &[String],
+    options: &RunOptions,
+) -> Result<Vec<CrossRow>, RunError> {
+    let record = RunRecord::load(run)?;
+    let bad = |message: String| RunError::Input {
+        path: run.display().to_string(),
+        message,
+    };
+    if record.config.equilibrium.solver != Solver::Dynamic {
+        return Err(bad(format!(
+            "the run's equilibrium.solver is `{}`: --against compares a dynamic run with the static solver",
+            format!("{:?}", record.config.equilibrium.solver).to_lowercase()
+        )));
+    }
+    let assembled = match record.rows.first() {
+        Some(row) if row.stage == Stage::Assembly.name() => row.clone(),
+        _ => {
+            return Err(bad(
+                "the run has no assembled state yet (its first state is the assembly)".into(),
+            ))
+        }
+    };
+    let consolidation: Vec<StateRow> = record
+        .rows
+        .iter()
+        .filter(|r| r.stage == Stage::Consolidation.name())
+        .cloned()
+        .collect();
+    let plan = consolidation
+        .iter()
+        .map(|r| PlannedState {
+            stage: Stage::Consolidation,
+            pressure: r.p_star,
+        })
+        .collect();
+    let mut config = if set.is_empty() {
+        record.config.clone()
+    } else {
+        Config::from_file(&run.join("config.toml"), set)?
+    };
+    config.equilibrium.solver = Solver::Static;
+    config.sample.samples = 1;
+    let start = load_state(run, assembled.index)?;
+    let stat = run_plan(&config, &start, plan, &out.join("static"), options)?;
+    compare(
+        &config,
+        &Ramp {
+            dir: run,
+            start: &start,
+            assembled: &assembled,
+            rows: &consolidation,
+        },
+        &stat.rows,
+        out,
+    )
 }
