@@ -77,7 +77,7 @@ const AGGREGATION_STEPS: u64 = 2000;
 /// frictions of a diffusion-limited gas): `aggregate_chunk` over `AGGREGATION_STEPS` steps of the paper's
 /// N = 5600 gas, four cluster counts, from the same gas each call. Throughput in particle-steps.
 fn bench_aggregation(c: &mut Criterion) {
-    use cohpack::dynamics::bath::LangevinBath;
+    use cohpack::dynamics::bath::{BathNoise, LangevinBath};
     use cohpack::equilibrium::Silent;
     use cohpack::model::law::stiffest_frequency;
     use cohpack::protocol::aggregation::{aggregate_chunk, BathChunk, ClusterCheck};
@@ -93,12 +93,18 @@ fn bench_aggregation(c: &mut Criterion) {
     let dt = params.time_step_factor / stiffest_frequency(&law, &base.grains);
     let time = AGGREGATION_STEPS as f64 * dt;
     let check = ClusterCheck::one_cluster(time / 4.0);
-    let kinds: [(&str, Option<f64>); 3] = [
-        ("ballistic", None),
-        ("brownian-gamma-10", Some(10.0)),
-        ("brownian-gamma-100", Some(100.0)),
+    let kinds: [(&str, Option<f64>, BathNoise); 5] = [
+        ("ballistic", None, BathNoise::Gaussian),
+        ("brownian-gamma-10", Some(10.0), BathNoise::Gaussian),
+        ("brownian-gamma-100", Some(100.0), BathNoise::Gaussian),
+        ("brownian-uniform-gamma-10", Some(10.0), BathNoise::Uniform),
+        (
+            "brownian-uniform-gamma-100",
+            Some(100.0),
+            BathNoise::Uniform,
+        ),
     ];
-    for (kind, friction) in kinds {
+    for (kind, friction, noise) in kinds {
         let bath = friction.map(|gamma| BathChunk {
             bath: LangevinBath {
                 temperature: 0.1 * 0.5 * law.adhesion_force * law.adhesion_range,
@@ -106,6 +112,7 @@ fn bench_aggregation(c: &mut Criterion) {
                 steps: ((0.05 / gamma / dt).round() as u64).max(1),
                 seed: 1,
                 sample: 0,
+                noise,
             },
             steps_before: 0,
         });

@@ -481,14 +481,32 @@ fn the_bath_keys_are_required_by_a_brownian_aggregation_and_refused_by_a_ballist
         e.contains("aggregation.friction") && e.contains("brownian"),
         "{e}"
     );
-    let ok = Config::from_toml(
+    let e = config_error("", &["aggregation.bath_noise=uniform"]);
+    assert!(
+        e.contains("aggregation.bath_noise") && e.contains("brownian"),
+        "{e}"
+    );
+    let e = config_error(
         "",
-        "test.toml",
         &[
-            "aggregation.kind=brownian".into(),
-            "aggregation.bath_temperature=0.1".into(),
-            "aggregation.friction=10".into(),
+            "aggregation.kind=brownian",
+            "aggregation.bath_temperature=0.1",
+            "aggregation.friction=10",
+            "aggregation.bath_noise=flat",
         ],
     );
-    assert!(ok.is_ok(), "{:?}", ok.err());
+    assert!(e.contains("bath_noise"), "{e}");
+    for noise in ["gaussian", "uniform"] {
+        let ok = Config::from_toml(
+            "",
+            "test.toml",
+            &[
+                "aggregation.kind=brownian".into(),
+                "aggregation.bath_temperature=0.1".into(),
+                "aggregation.friction=10".into(),
+                format!("aggregation.bath_noise={noise}"),
+            ],
+        );
+        assert!(ok.is_ok(), "{:?}", ok.err());
+    }
 }

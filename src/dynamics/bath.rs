@@ -15,6 +15,15 @@
 //! Ornstein-Uhlenbeck update composes exactly: `c = c_1 c_2` and the variances add), so a run of
 //! intervals draws once per interval: `O(tau/2) V^k O(tau) V^k ... O(tau) V^k O(tau/2)`.
 //!
+//! The noise `xi`: standard normal numbers (`BathNoise::Gaussian`, the default), or uniform numbers of
+//! zero mean and unit variance, `sqrt(3) (2u - 1)` (`BathNoise::Uniform`, as LAMMPS' `fix langevin`
+//! draws them: Dünweg and Paul, Int. J. Mod. Phys. C 2, 817 (1991)). The `O` update keeps the first two
+//! moments exact either way, so `<m v_x^2> = kT` and the diffusion constant are the same; the velocity,
+//! a sum of many kicks (`1 / (gamma tau)` of them within a relaxation time), is Gaussian up to an excess
+//! kurtosis of `-1.2 (1 - c^2) / (1 + c^2)`, about `-1.2 gamma tau` for updates of `c = exp(-gamma tau)`
+//! (the fourth cumulant of the stationary sum `v = sum_j c^j spread xi_j`; a uniform number's excess
+//! kurtosis is `-1.2`). A uniform number costs one draw of the generator, a normal one the ziggurat's.
+//!
 //! Random numbers: each `O` step draws from its own generator, seeded by a hash of the sample's seed,
 //! the sample index, and the global index of the step it is applied at (the aggregation's step count
 //! since the gas), in disk order on one thread. So a resumed run and any thread count see the same
@@ -22,8 +31,26 @@
 
 use crate::model::params::{check, InvalidParameter};
 use crate::model::Packing;
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// The distribution of the bath's random kicks (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BathNoise {
+    /// Standard normal numbers.
+    #[default]
+    Gaussian,
+    /// Uniform numbers of unit variance, `sqrt(3) (2u - 1)`.
+    Uniform,
+}
+
+impl BathNoise {
+    pub fn is_gaussian(&self) -> bool {
+        *self == BathNoise::Gaussian
+    }
+}
 
 /// The bath of one sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -37,6 +64,8 @@ pub struct LangevinBath {
     /// The sample's seed and index, the key of its random numbers.
     pub seed: u64,
     pub sample: u64,
+    /// The distribution of the kicks.
+    pub noise: BathNoise,
 }
 
 impl LangevinBath {
@@ -85,21 +114,38 @@ impl LangevinBath {
         let spread = (1.0 - c * c).max(0.0).sqrt();
         let mut rng =
             rand_pcg::Pcg64Mcg::seed_from_u64(key(self.seed, self.sample, 2 * step + slot));
-        for ((v, w), s) in packing
-            .velocity
-            .iter_mut()
-            .zip(packing.angular_velocity.iter_mut())
-            .zip(scales)
-        {
-            let xi: [f64; 3] = [
-                StandardNormal.sample(&mut rng),
-                StandardNormal.sample(&mut rng),
-                StandardNormal.sample(&mut rng),
-            ];
-            v[0] = c * v[0] + spread * s[0] * xi[0];
-            v[1] = c * v[1] + spread * s[0] * xi[1];
-            *w = c * *w + spread * s[1] * xi[2];
+        match self.noise {
+            BathNoise::Gaussian => ou_update(packing, scales, c, spread, || {
+                StandardNormal.sample(&mut rng)
+            }),
+            BathNoise::Uniform => ou_update(packing, scales, c, spread, || {
+                // 53 random bits: u in [0, 1), xi = sqrt(3) (2u - 1) in [-sqrt(3), sqrt(3)).
+                let u = (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64);
+                3f64.sqrt() * (2.0 * u - 1.0)
+            }),
         }
+    }
+}
+
+/// `v <- c v + spread sqrt(kT / m) xi` (and the spin with `sqrt(kT / I)`) for every disk in order, the
+/// numbers `xi` drawn by `draw`: `v_x`, `v_y`, then `omega` of each disk.
+fn ou_update(
+    packing: &mut Packing,
+    scales: &[[f64; 2]],
+    c: f64,
+    spread: f64,
+    mut draw: impl FnMut() -> f64,
+) {
+    for ((v, w), s) in packing
+        .velocity
+        .iter_mut()
+        .zip(packing.angular_velocity.iter_mut())
+        .zip(scales)
+    {
+        let xi = [draw(), draw(), draw()];
+        v[0] = c * v[0] + spread * s[0] * xi[0];
+        v[1] = c * v[1] + spread * s[0] * xi[1];
+        *w = c * *w + spread * s[1] * xi[2];
     }
 }
 

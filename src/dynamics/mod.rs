@@ -163,8 +163,23 @@ impl Integrator {
         stress_tensor(packing, &self.forces)
     }
 
-    /// Advance `n` steps under the load with the drag rate `drag`.
+    /// Advance `n` steps under the load with the drag rate `drag`, then check for a blow-up
+    /// ([`Integrator::check_stable`]).
     pub fn run(
+        &mut self,
+        packing: &mut Packing,
+        load: &Load,
+        drag: f64,
+        n: u64,
+    ) -> Result<(), DynamicsError> {
+        self.advance(packing, load, drag, n)?;
+        self.check_stable(packing)
+    }
+
+    /// [`Integrator::run`] without the blow-up check, for a caller that updates the disks between
+    /// short runs (the bath, every few steps) and checks once after them: the check is a pass over
+    /// every disk, as costly as a few of those updates.
+    pub fn advance(
         &mut self,
         packing: &mut Packing,
         load: &Load,
@@ -196,8 +211,7 @@ impl Integrator {
             (Some(t), false, false) => {
                 self.run_with::<false, false, true, false>(packing, t, drag, n)
             }
-        }?;
-        self.check_stable(packing)
+        }
     }
 
     /// Advance `n` steps with both cell edges stretched at the imposed strain rate `rate` (1/T0):
@@ -236,7 +250,7 @@ impl Integrator {
     }
 
     /// Detect a blow-up: non-finite state, or a disk moving more than a tenth of its radius per step.
-    fn check_stable(&self, packing: &Packing) -> Result<(), DynamicsError> {
+    pub fn check_stable(&self, packing: &Packing) -> Result<(), DynamicsError> {
         let fail = |reason: String| {
             Err(DynamicsError::Unstable {
                 time: packing.time,
@@ -279,7 +293,12 @@ impl Integrator {
         let dt = self.dt;
         let half = 0.5 * dt;
         let cap = self.params.max_strain_rate;
-        let cell_mass = self.params.cell_inertia(&p.grains);
+        // The mean disk mass is a pass over the disks: only for the barostat.
+        let cell_mass = if BAROSTAT {
+            self.params.cell_inertia(&p.grains)
+        } else {
+            0.0
+        };
         let cell_damping = self.params.cell_damping;
         let cell_acceleration = |p: &Packing, forces: &ForceState| {
             let sigma = stress_tensor(p, forces);

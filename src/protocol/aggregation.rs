@@ -13,7 +13,7 @@
 //! ([`Packing::spatial_order`]): the next chunk's force loop, and the consolidation after the last one,
 //! read neighbours' data from nearby memory (a function of the state alone, so resuming keeps the bits).
 
-use crate::dynamics::bath::LangevinBath;
+use crate::dynamics::bath::{BathNoise, LangevinBath};
 use crate::dynamics::{DynamicsParams, Integrator};
 use crate::equilibrium::{DynamicsError, Monitor, Progress};
 use crate::model::clusters::{find_clusters, Clusters};
@@ -98,11 +98,12 @@ pub fn aggregate_chunk(
                     let k = left.min(bath.steps);
                     let half = 0.5 * k as f64 * it.dt;
                     bath.apply(packing, &scales, owed + half, steps_before + it.steps, 0);
-                    it.run(packing, &Load::FixedCell, drag, k)?;
+                    it.advance(packing, &Load::FixedCell, drag, k)?;
                     owed = half;
                     left -= k;
                 }
                 bath.apply(packing, &scales, owed, steps_before + it.steps, 1);
+                it.check_stable(packing)?;
             }
         }
         clusters = find_clusters(packing, &it.list, range);
@@ -157,6 +158,10 @@ pub struct AggregationConfig {
     /// (so that `friction x interval = 0.05`), at least one step.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bath_interval: Option<f64>,
+    /// Brownian only: the distribution of the bath's kicks, `gaussian` (the default) or `uniform`
+    /// (unit variance, cheaper to draw; [`crate::dynamics::bath`]).
+    #[serde(skip_serializing_if = "BathNoise::is_gaussian")]
+    pub bath_noise: BathNoise,
     /// Give up if more than one cluster remains after this simulated time (T0).
     pub max_time: f64,
     /// Simulated time between two cluster counts (T0).
@@ -201,6 +206,7 @@ impl AggregationConfig {
             steps: ((interval / dt).round() as u64).max(1),
             seed,
             sample,
+            noise: self.bath_noise,
         })
     }
 
@@ -220,6 +226,7 @@ impl Default for AggregationConfig {
             bath_temperature: None,
             friction: None,
             bath_interval: None,
+            bath_noise: BathNoise::Gaussian,
             max_time: 20000.0,
             check_interval: 1.0,
             checkpoint_interval: 50.0,
@@ -272,6 +279,13 @@ impl AggregationConfig {
                             |_| false,
                         )?;
                     }
+                }
+                if !self.bath_noise.is_gaussian() {
+                    return Err(InvalidParameter {
+                        key: "bath_noise".into(),
+                        expected: "no value: the key belongs to kind = \"brownian\"".into(),
+                        got: format!("{:?}", self.bath_noise).to_lowercase(),
+                    });
                 }
             }
         }
