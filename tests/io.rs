@@ -411,11 +411,13 @@ fn a_corrupted_or_foreign_checkpoint_stops_a_resume_with_the_file_named() {
     let quiet = RunOptions {
         resume: false,
         progress: false,
+        aggregate_only: false,
     };
     run_sample(&config, 0, dir.path(), &quiet).unwrap();
     let resume = RunOptions {
         resume: true,
         progress: false,
+        aggregate_only: false,
     };
     let checkpoint = dir.path().join("checkpoint.json");
     let good = std::fs::read(&checkpoint).unwrap();

@@ -178,6 +178,7 @@ fn a_resumed_run_gives_the_same_bits_as_an_uninterrupted_one() {
     let resume = RunOptions {
         resume: true,
         progress: false,
+        aggregate_only: false,
     };
     let resumed = run_sample(&config, 0, parts.path(), &resume).unwrap();
     assert_eq!(resumed.rows.len(), 6);
@@ -185,12 +186,78 @@ fn a_resumed_run_gives_the_same_bits_as_an_uninterrupted_one() {
         let name = format!("states/state-{k:03}.json");
         files_equal(&full.path().join(&name), &parts.path().join(&name));
     }
+    // Stop after the aggregation, then resume to the states: the same bits again.
+    let aggregate = tempfile::tempdir().unwrap();
+    let only = RunOptions {
+        resume: false,
+        progress: false,
+        aggregate_only: true,
+    };
+    let aggregated = run_sample(&config, 0, aggregate.path(), &only).unwrap();
+    assert!(aggregated.rows.is_empty());
+    assert!(aggregate.path().join("aggregated.json").exists());
+    assert!(!aggregate.path().join("states/state-000.json").exists());
+    run_sample(&config, 0, aggregate.path(), &resume).unwrap();
+    for k in 0..6 {
+        let name = format!("states/state-{k:03}.json");
+        files_equal(&full.path().join(&name), &aggregate.path().join(&name));
+    }
     // Changing the physics on resume is refused with the key named.
     let other = small_config(&["law.mu=0.3"]);
     let e = run_sample(&other, 0, parts.path(), &resume)
         .unwrap_err()
         .to_string();
     assert!(e.contains("law.mu"), "{e}");
+}
+
+/// `fractal` on the aggregates of an ensemble run with `aggregate_only`: one row per file, the fits
+/// those of `analyze`'s rule, the mean over the files that have one, the tables and the figure written.
+#[test]
+fn fractal_gives_each_aggregate_its_dimension_and_the_mean() {
+    use cohpack::commands::analyze::{fractal_fit, AnalyzeOptions};
+    use cohpack::commands::fractal::{fractal, FRACTAL_COLUMNS};
+    let dir = tempfile::tempdir().unwrap();
+    let runs = dir.path().join("runs");
+    let only = RunOptions {
+        resume: false,
+        progress: false,
+        aggregate_only: true,
+    };
+    run(
+        &common::small_config(400, &["sample.samples=2"]),
+        &runs,
+        &only,
+    )
+    .unwrap();
+    let out = dir.path().join("df");
+    let (files, mean) = fractal(&[runs.join("sample-0"), runs.join("sample-1")], &out).unwrap();
+    assert_eq!(files.len(), 2);
+    let options = AnalyzeOptions::default();
+    let mut fitted = Vec::new();
+    for f in &files {
+        assert_eq!(f.n, 400);
+        assert!(f.file.ends_with("aggregated.json"));
+        assert_eq!(fractal_fit(&f.spectrum, &options.fractal), f.fit);
+        if let Some(fit) = f.fit {
+            let d = fit.power_law.fractal_dimension;
+            assert!(d > 1.0 && d < 2.0, "{d}");
+            fitted.push(d);
+        }
+    }
+    assert_eq!(mean.files, fitted.len());
+    if !fitted.is_empty() {
+        let m = fitted.iter().sum::<f64>() / fitted.len() as f64;
+        assert!((mean.d_f - m).abs() < 1e-12);
+    }
+    let (header, table) = read_csv(&out.with_extension("csv")).unwrap();
+    assert_eq!(header, FRACTAL_COLUMNS.to_vec());
+    assert_eq!(table.len(), 2);
+    let (_, shells) = read_csv(&dir.path().join("df-spectra.csv")).unwrap();
+    assert_eq!(
+        shells.len(),
+        files.iter().map(|f| f.spectrum.shells.len()).sum::<usize>()
+    );
+    assert!(dir.path().join("df.png").exists() && dir.path().join("df.svg").exists());
 }
 
 /// The cross-validation: one assembled state, the ramp with both solvers, every state in equilibrium
@@ -402,6 +469,7 @@ fn the_end_of_the_aggregation_may_change_while_it_runs() {
     let resume = RunOptions {
         resume: true,
         progress: false,
+        aggregate_only: false,
     };
     let half = small_config(&[&base[..], &["aggregation.largest_cluster_fraction=0.5"]].concat());
     let done = run_sample(&half, 0, dir.path(), &resume).unwrap();
@@ -441,6 +509,7 @@ fn a_run_from_an_aggregate_gives_the_states_of_the_run_that_made_it() {
     let resume = RunOptions {
         resume: true,
         progress: false,
+        aggregate_only: false,
     };
     let rows = run_sample(&config, 0, second.path(), &resume).unwrap().rows;
     assert_eq!(rows.len(), 2);

@@ -191,6 +191,7 @@ fn the_tension_command_writes_finite_positive_strengths_below_rumpf_and_the_figu
     let options = cohpack::commands::run::RunOptions {
         resume: false,
         progress: false,
+        aggregate_only: false,
     };
     cohpack::commands::run::run(&config, &run_dir, &options).unwrap();
     let out = dir.path().join("tension");

@@ -12,6 +12,7 @@ pub mod analyze;
 pub mod bench_scaling;
 pub mod config;
 pub mod crossval;
+pub mod fractal;
 pub mod merge;
 pub mod moduli;
 pub mod peers;
@@ -49,6 +50,7 @@ pub enum Command {
     Run(run::RunArgs),
     Tradeoff(tradeoff::TradeoffArgs),
     Analyze(analyze::AnalyzeArgs),
+    Fractal(fractal::FractalArgs),
     Merge(merge::MergeArgs),
     Table2(table2::Table2Args),
     Unload(unload::UnloadArgs),
@@ -84,6 +86,7 @@ impl Command {
             Command::Run(a) => run::execute(a),
             Command::Tradeoff(a) => tradeoff::execute(a),
             Command::Analyze(a) => analyze::execute(a),
+            Command::Fractal(a) => fractal::execute(a),
             Command::Merge(a) => merge::execute(a),
             Command::Table2(a) => table2::execute(a),
             Command::Unload(a) => unload::execute(a),
@@ -197,6 +200,7 @@ pub fn run_options(resume: &Resume, quiet: &Quiet) -> run::RunOptions {
     run::RunOptions {
         resume: resume.resume,
         progress: !quiet.quiet,
+        aggregate_only: false,
     }
 }
 

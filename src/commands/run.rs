@@ -56,6 +56,10 @@ pub struct RunArgs {
     /// (`sample.samples = 1` or `--sample K`).
     #[arg(long, value_name = "PATH", conflicts_with = "resume")]
     pub from_aggregate: Option<PathBuf>,
+    /// Stop after the aggregation (gas and aggregate only, `aggregated.json`): the structure of the
+    /// aggregates before any pressure. `--resume` without it goes on to the states.
+    #[arg(long, conflicts_with = "from_aggregate")]
+    pub aggregate_only: bool,
 }
 
 /// `cohpack run`: the whole ensemble, or one sample of it (`--sample K`), optionally from the
@@ -69,6 +73,7 @@ pub fn execute(args: RunArgs) -> anyhow::Result<()> {
         quiet,
         sample,
         from_aggregate,
+        aggregate_only,
     } = args;
     if let Some(solver) = solver {
         config_source
@@ -77,6 +82,7 @@ pub fn execute(args: RunArgs) -> anyhow::Result<()> {
     }
     let config = config_source.load()?;
     let mut options = run_options(&resume, &quiet);
+    options.aggregate_only = aggregate_only;
     if let Some(source) = &from_aggregate {
         if sample.is_none() && config.sample.samples > 1 {
             anyhow::bail!(
@@ -139,6 +145,9 @@ pub struct RunOptions {
     pub resume: bool,
     /// Print progress lines to stderr.
     pub progress: bool,
+    /// Stop once the aggregation is over (`aggregated.json` written), before the first state; a later
+    /// run without it resumes from there.
+    pub aggregate_only: bool,
 }
 
 /// Run every sample of the config into `out` (`out` itself for one sample, `out/sample-K` for more).
@@ -311,7 +320,9 @@ fn run_sample_prefixed(
     if sample.checkpoint.phase == Phase::Aggregation {
         sample.aggregate(&mut packing)?;
     }
-    sample.equilibrate_states(&mut packing)?;
+    if !options.aggregate_only {
+        sample.equilibrate_states(&mut packing)?;
+    }
     write_states(dir, &sample.checkpoint.rows)?;
     Ok(SampleSummary {
         dir: dir.to_path_buf(),
@@ -912,6 +923,7 @@ pub fn resume_plan(
         &RunOptions {
             resume: true,
             progress: options.progress,
+            aggregate_only: false,
         },
     )
 }

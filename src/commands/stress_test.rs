@@ -762,6 +762,7 @@ fn protocol_case(sets: &[String], dir: &Path, r: &mut CaseResult) {
     let options = RunOptions {
         resume: false,
         progress: false,
+        aggregate_only: false,
     };
     match run_sample(&config, 0, dir, &options) {
         Ok(summary) => {

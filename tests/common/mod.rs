@@ -59,4 +59,5 @@ pub fn small_config(n: usize, extra: &[&str]) -> Config {
 pub const QUIET: RunOptions = RunOptions {
     resume: false,
     progress: false,
+    aggregate_only: false,
 };
