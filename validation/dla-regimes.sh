@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# The regimes of the aggregation: d_F of the aggregate (before any pressure) against the bath friction,
+# from the ballistic gas to the diffusion-limited one, on several samples of the same gases (the gas of
+# sample K does not depend on the bath: every friction starts from the same disks and velocities).
+#
+#   validation/dla-regimes.sh WORK [JOBS] [JOB...]
+#
+# JOB is "FRICTION K" (FRICTION a number in 1/T0, or "ballistic"); default: every friction of
+# $DLA_FRICTIONS and "ballistic", samples 0 to $DLA_SAMPLES - 1, ballistic first, then from the lowest
+# friction up (the fastest to aggregate). Settings, from the environment:
+#   DLA_CONFIG      the config of the gas and the law (default configs/paper-fig3-rr.toml)
+#   DLA_N           disks per sample (default 5600)
+#   DLA_SAMPLES     samples per friction (default 3)
+#   DLA_FRICTIONS   the frictions (default "0.001 0.01 0.1 1")
+#   DLA_TEMPERATURE the bath temperature in units of F0 D0 / 2 (default 0.5)
+#   DLA_FRACTION    aggregation.largest_cluster_fraction (default 0.9)
+#   DLA_NOISE       aggregation.bath_noise (default gaussian)
+# Each job runs `cohpack run --aggregate-only --sample K` into WORK/g<FRICTION> (or WORK/ballistic) and
+# resumes from its checkpoint when run again, so an interrupted map continues where it stopped; a
+# finished job returns at once. Each friction's aggregates are then measured together:
+#   WORK/df-g<FRICTION>.csv (each sample's d_F; `cohpack fractal`) and WORK/regimes.csv (per friction:
+#   the samples aggregated, those with a fractal range, the mean d_F and its standard error over them;
+#   the ballistic row has friction 0).
+set -euo pipefail
+work=${1:?usage: dla-regimes.sh WORK [JOBS] [JOB...]}
+jobs=${2:-$(nproc)}
+shift $(($# >= 2 ? 2 : 1))
+root=$(cd "$(dirname "$0")/.." && pwd)
+bin=${COHPACK:-$root/target/release/cohpack}
+config=${DLA_CONFIG:-$root/configs/paper-fig3-rr.toml}
+n=${DLA_N:-5600}
+samples=${DLA_SAMPLES:-3}
+frictions=${DLA_FRICTIONS:-0.001 0.01 0.1 1}
+temperature=${DLA_TEMPERATURE:-0.5}
+fraction=${DLA_FRACTION:-0.9}
+noise=${DLA_NOISE:-gaussian}
+export work bin config n samples temperature fraction noise
+
+aggregate() { # FRICTION K
+  local f=$1 k=$2 name out
+  local keys=(--set "sample.n=$n" --set "sample.samples=$samples"
+    --set "aggregation.largest_cluster_fraction=$fraction")
+  if [ "$f" = ballistic ]; then
+    name=ballistic
+  else
+    name=g$f
+    keys+=(--set aggregation.kind=brownian --set "aggregation.friction=$f"
+      --set "aggregation.bath_temperature=$temperature")
+    [ "$noise" = gaussian ] || keys+=(--set "aggregation.bath_noise=$noise")
+  fi
+  out=$work/$name
+  local resume=()
+  [ -f "$out/sample-$k/checkpoint.json" ] && resume=(--resume)
+  echo "$name sample $k: start $(date -u +%FT%TZ)"
+  RAYON_NUM_THREADS=1 "$bin" run "$config" "${keys[@]}" --aggregate-only --sample "$k" \
+    --out "$out" "${resume[@]}" >> "$work/$name-$k.log" 2>&1
+  echo "$name sample $k: end $(date -u +%FT%TZ)"
+}
+export -f aggregate
+mkdir -p "$work"
+
+if [ $# -gt 0 ]; then printf '%s\n' "$@"; else
+  for k in $(seq 0 $((samples - 1))); do echo "ballistic $k"; done
+  for f in $frictions; do
+    for k in $(seq 0 $((samples - 1))); do echo "$f $k"; done
+  done
+fi | xargs -P "$jobs" -L 1 bash -c 'aggregate "$@"' _
+
+# d_F of every friction whose aggregates are all there.
+echo "friction,temperature,samples,fitted,d_f,d_f_err" > "$work/regimes.csv.tmp"
+for name in ballistic $(for f in $frictions; do echo "g$f"; done); do
+  dirs=()
+  for k in $(seq 0 $((samples - 1))); do
+    [ -f "$work/$name/sample-$k/aggregated.json" ] && dirs+=("$work/$name/sample-$k")
+  done
+  [ ${#dirs[@]} -gt 0 ] || continue
+  line=$("$bin" fractal "${dirs[@]}" --out "$work/df-$name" | tail -n 1)
+  echo "$line"
+  # "mean d_F over M of S files: D ± E (...)": M samples had a fractal range.
+  read -r m d e <<< "$(sed -E 's/mean d_F over ([0-9]+) of [0-9]+ files: ([0-9.NaN-]+) ± ([0-9.NaN-]+).*/\1 \2 \3/' <<< "$line")"
+  case $name in ballistic) f=0 t=0 ;; *) f=${name#g} t=$temperature ;; esac
+  echo "$f,$t,${#dirs[@]},$m,$d,$e" >> "$work/regimes.csv.tmp"
+done
+mv "$work/regimes.csv.tmp" "$work/regimes.csv"
+echo "wrote $work/regimes.csv"
