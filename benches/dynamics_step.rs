@@ -6,6 +6,9 @@
 //! for N = 5600 (a periodic equilibrium tiled is still an equilibrium). Variants: the full model, rolling
 //! resistance off, adhesion off, and a fixed cell: what a scene saves by not having a piece of physics.
 //!
+//! The steps right after a dense product of `faer` (`dynamics_step_after_dense_product/rr/p0.01/full/1400`:
+//! what a run's stability check leaves before the next state).
+//!
 //! The aggregation stage: ballistic against Brownian (`aggregation_step/<kind>/5600`).
 //!
 //! Run: `cargo bench --bench dynamics_step` (one core: the step is sequential).
@@ -70,6 +73,35 @@ fn bench_steps(c: &mut Criterion) {
     group.finish();
 }
 
+/// The steps right after a dense product of `faer` (as a run's stability check leaves the processor
+/// before the next state): the same steps as `dynamics_step/rr/p0.01/full`, each batch set up with a
+/// 300 x 300 product first (`model::cpu`: the contact loops clear the vector state on entry).
+fn bench_after_dense_product(c: &mut Criterion) {
+    let mut group = c.benchmark_group("dynamics_step_after_dense_product");
+    group.sample_size(20);
+    let Some(packing) = load("rr-p0.01.json.gz") else {
+        return;
+    };
+    let law = LawParams::paper(0.005);
+    let load = Load::Isotropic { pressure: 0.01 };
+    let a = faer::Mat::<f64>::from_fn(300, 300, |i, j| ((i + 2 * j) % 7) as f64);
+    group.throughput(Throughput::Elements(packing.len() as u64 * STEPS));
+    group.bench_function(BenchmarkId::new("rr/p0.01/full", packing.len()), |b| {
+        b.iter_batched_ref(
+            || {
+                let mut p = packing.clone();
+                let it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
+                std::hint::black_box(&a * &a);
+                (p, it)
+            },
+            |(p, it)| it.run(p, &load, 0.2, STEPS).unwrap(),
+            // Each measured call right after its own product.
+            BatchSize::PerIteration,
+        );
+    });
+    group.finish();
+}
+
 /// Steps of the aggregation stage per measured call.
 const AGGREGATION_STEPS: u64 = 2000;
 
@@ -128,5 +160,10 @@ fn bench_aggregation(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_steps, bench_aggregation);
+criterion_group!(
+    benches,
+    bench_steps,
+    bench_after_dense_product,
+    bench_aggregation
+);
 criterion_main!(benches);

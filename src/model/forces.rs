@@ -178,6 +178,7 @@ pub fn compute_forces_with<const ROLLING: bool, const ADHESION: bool>(
     dt: f64,
     out: &mut ForceState,
 ) {
+    super::cpu::clear_upper_vector_state();
     let n = packing.len();
     out.force.clear();
     out.force.resize(n, [0.0; 2]);

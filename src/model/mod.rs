@@ -3,6 +3,7 @@
 
 pub mod cell;
 pub mod clusters;
+pub mod cpu;
 pub mod forces;
 pub mod grains;
 pub mod law;

@@ -314,6 +314,8 @@ impl StaticProblem {
     /// Residual at `q`, with the stiffness of the given kind if asked ([`Tangent::Elastic`]: sliding
     /// springs keep their elastic stiffness, not the exact Jacobian).
     pub fn evaluate_with(&self, q: &[f64], with_stiffness: bool, tangent: Tangent) -> Evaluation {
+        // Between two factorisations: the loop at its own speed (crate::model::cpu).
+        crate::model::cpu::clear_upper_vector_state();
         let n = self.reference.len();
         let cell = self.has_cell_dofs();
         let deformation = self.deformation(q);
