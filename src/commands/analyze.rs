@@ -768,7 +768,7 @@ pub fn sizes_text(sizes: &[(usize, usize)]) -> String {
     }
 }
 
-fn log_range(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+pub(crate) fn log_range(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (0..n)
         .map(|i| (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / (n - 1) as f64).exp())
         .collect()

@@ -11,7 +11,7 @@
 //! fitted power laws dashed).
 
 use crate::analysis::scattering::{scattering_spectrum, Scatterers, Spectrum};
-use crate::commands::analyze::{fractal_fit, AnalyzeOptions, FractalFit};
+use crate::commands::analyze::{fractal_fit, log_range, AnalyzeOptions, FractalFit};
 use crate::commands::ArgHelp;
 use crate::io::figures::{Curve, Plot, Style};
 use crate::io::snapshot;
@@ -246,11 +246,10 @@ fn figure(files: &[FileFractal], out: &Path) -> anyhow::Result<()> {
         });
         if let Some(fit) = &f.fit {
             let pl = fit.power_law;
-            let ratio: f64 = pl.k_hi / pl.k_lo;
             curves.push(Curve {
                 label: String::new(),
-                points: (0..=10)
-                    .map(|i| pl.k_lo * ratio.powf(i as f64 / 10.0))
+                points: log_range(pl.k_lo, pl.k_hi, 10)
+                    .into_iter()
                     .map(|k| (k, pl.intensity(k)))
                     .collect(),
                 errors: None,
