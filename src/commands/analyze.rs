@@ -768,7 +768,8 @@ pub fn sizes_text(sizes: &[(usize, usize)]) -> String {
     }
 }
 
-pub(crate) fn log_range(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+/// `n` points from `lo` to `hi`, evenly spaced on a log scale.
+fn log_range(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (0..n)
         .map(|i| (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / (n - 1) as f64).exp())
         .collect()
@@ -883,6 +884,48 @@ fn spread(len: usize, n: usize) -> Vec<usize> {
     v
 }
 
+/// The curves of one `I(k)` in a scattering figure: the spectrum, labelled `label` and its `d_F` if
+/// fitted, in colour `color`, and the fitted power law over its range, dashed.
+pub(crate) fn spectrum_curves(
+    label: &str,
+    spectrum: &Spectrum,
+    fit: Option<&FractalFit>,
+    color: usize,
+) -> Vec<Curve> {
+    let d_f = match fit {
+        Some(f) => format!(
+            ", d_F = {:.2} ± {:.2}",
+            f.power_law.fractal_dimension, f.power_law.fractal_dimension_err
+        ),
+        None => String::new(),
+    };
+    let mut curves = vec![Curve {
+        label: format!("{label}{d_f}"),
+        points: spectrum
+            .shells
+            .iter()
+            .map(|sh| (sh.k, sh.intensity))
+            .collect(),
+        errors: None,
+        style: Style::LineMarkers,
+        color,
+    }];
+    if let Some(f) = fit {
+        let pl = f.power_law;
+        curves.push(Curve {
+            label: String::new(),
+            points: log_range(pl.k_lo, pl.k_hi, 10)
+                .into_iter()
+                .map(|k| (k, pl.intensity(k)))
+                .collect(),
+            errors: None,
+            style: Style::Dashed,
+            color: 7,
+        });
+    }
+    curves
+}
+
 /// `scattering.{svg,png}`: `I(k)` in log-log for some loading states, with the fitted power laws.
 fn scattering_figure(
     out: &Path,
@@ -897,38 +940,12 @@ fn scattering_figure(
         .enumerate()
     {
         let s = loading[i];
-        let d_f = match &s.fractal {
-            Some(f) => format!(
-                ", d_F = {:.2} ± {:.2}",
-                f.power_law.fractal_dimension, f.power_law.fractal_dimension_err
-            ),
-            None => String::new(),
-        };
-        curves.push(Curve {
-            label: format!("P* = {:.4}, Phi = {:.3}{d_f}", s.p_star, s.solid_fraction),
-            points: s
-                .spectrum
-                .shells
-                .iter()
-                .map(|sh| (sh.k, sh.intensity))
-                .collect(),
-            errors: None,
-            style: Style::LineMarkers,
-            color: c,
-        });
-        if let Some(f) = &s.fractal {
-            let pl = f.power_law;
-            curves.push(Curve {
-                label: String::new(),
-                points: log_range(pl.k_lo, pl.k_hi, 10)
-                    .into_iter()
-                    .map(|k| (k, pl.intensity(k)))
-                    .collect(),
-                errors: None,
-                style: Style::Dashed,
-                color: 7,
-            });
-        }
+        curves.extend(spectrum_curves(
+            &format!("P* = {:.4}, Phi = {:.3}", s.p_star, s.solid_fraction),
+            &s.spectrum,
+            s.fractal.as_ref(),
+            c,
+        ));
     }
     let title = format!("Scattering intensity: {label}");
     Plot {

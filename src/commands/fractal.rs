@@ -11,9 +11,9 @@
 //! fitted power laws dashed).
 
 use crate::analysis::scattering::{scattering_spectrum, Scatterers, Spectrum};
-use crate::commands::analyze::{fractal_fit, log_range, AnalyzeOptions, FractalFit};
+use crate::commands::analyze::{fractal_fit, spectrum_curves, AnalyzeOptions, FractalFit};
 use crate::commands::ArgHelp;
-use crate::io::figures::{Curve, Plot, Style};
+use crate::io::figures::Plot;
 use crate::io::snapshot;
 use crate::io::table::write_csv;
 use anyhow::Context;
@@ -225,38 +225,12 @@ fn figure(files: &[FileFractal], out: &Path) -> anyhow::Result<()> {
             .and_then(|p| p.file_name())
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_else(|| f.file.display().to_string());
-        let d_f = match &f.fit {
-            Some(fit) => format!(
-                ", d_F = {:.2} ± {:.2}",
-                fit.power_law.fractal_dimension, fit.power_law.fractal_dimension_err
-            ),
-            None => String::new(),
-        };
-        curves.push(Curve {
-            label: format!("{name}: Phi = {:.3}{d_f}", f.solid_fraction),
-            points: f
-                .spectrum
-                .shells
-                .iter()
-                .map(|s| (s.k, s.intensity))
-                .collect(),
-            errors: None,
-            style: Style::LineMarkers,
-            color: c % 7,
-        });
-        if let Some(fit) = &f.fit {
-            let pl = fit.power_law;
-            curves.push(Curve {
-                label: String::new(),
-                points: log_range(pl.k_lo, pl.k_hi, 10)
-                    .into_iter()
-                    .map(|k| (k, pl.intensity(k)))
-                    .collect(),
-                errors: None,
-                style: Style::Dashed,
-                color: 7,
-            });
-        }
+        curves.extend(spectrum_curves(
+            &format!("{name}: Phi = {:.3}", f.solid_fraction),
+            &f.spectrum,
+            f.fit.as_ref(),
+            c % 7,
+        ));
     }
     Plot {
         title: "Scattering intensity of the saved packings",
