@@ -42,11 +42,22 @@ fn a_negative_count_is_refused_in_words() {
 
 #[test]
 fn the_shipped_configs_are_valid() {
-    for name in ["quick", "fig3-rr", "fig3-norr", "fig3-rr05"] {
-        let path = format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"));
-        let c = Config::from_file(std::path::Path::new(&path), &[]).unwrap();
-        assert!(c.sample.n >= 100, "{name}");
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let mut shipped = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let c =
+                Config::from_file(&path, &[]).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(c.sample.n >= 100, "{}", path.display());
+            shipped += 1;
+        }
     }
+    assert!(
+        shipped >= 6,
+        "only {shipped} configs found in {}",
+        dir.display()
+    );
     let quick = Config::quick(&[]).unwrap();
     assert!(
         quick.law.mu_r > 0.0,
