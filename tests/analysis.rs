@@ -1321,3 +1321,99 @@ fn mobilised_contacts_are_those_on_their_caps() {
     assert_eq!(without_rolling.rolling, None);
     assert_eq!(mobilisation(&law, &[]).sliding, 0.0);
 }
+
+/// Disks of radius 1/2 at real positions `r` in a `lengths` cell (wrapped into it), with the list of
+/// the paper's law built.
+fn bonded_scene(
+    lengths: [f64; 2],
+    r: &[[f64; 2]],
+) -> (Packing, cohpack::model::neighbors::NeighborList) {
+    let s = r
+        .iter()
+        .map(|p| {
+            [
+                (p[0] / lengths[0]).rem_euclid(1.0),
+                (p[1] / lengths[1]).rem_euclid(1.0),
+            ]
+        })
+        .collect();
+    let mut packing = Packing::at_rest(Cell { lengths }, Grains::from_radii(vec![0.5; r.len()]), s);
+    let mut list = cohpack::model::neighbors::NeighborList::new(0.1);
+    list.build(&mut packing, &LawParams::paper(0.005)).unwrap();
+    (packing, list)
+}
+
+/// A straight chain of `n` disks, `spacing` apart (bonded), from `start` along x.
+fn chain(start: [f64; 2], n: usize, spacing: f64) -> Vec<[f64; 2]> {
+    (0..n)
+        .map(|k| [start[0] + k as f64 * spacing, start[1]])
+        .collect()
+}
+
+/// A chain's radius of gyration is `d^2 (n^2 - 1) / 12 + R^2 / 2`, also when it crosses the cell's edge;
+/// a chain that closes on itself around the periodic cell has none and is left out, and so are clusters
+/// below the size asked for.
+#[test]
+fn cluster_shapes_unwrap_each_cluster_through_its_bonds() {
+    use cohpack::model::clusters::cluster_shapes;
+    let d = 1.0 - 1e-4;
+    let range = LawParams::paper(0.005).adhesion_range;
+    let expected = (d * d * 24.0 / 12.0 + 0.125f64).sqrt();
+    // Inside the cell, across its x edge (twice, once near the y edge), and a chain too short.
+    let mut r = chain([10.0, 10.0], 5, d);
+    r.extend(chain([37.5, 20.0], 5, d));
+    r.extend(chain([37.5, 39.6], 5, d));
+    r.extend(chain([5.0, 30.0], 3, d));
+    let (p, list) = bonded_scene([40.0, 40.0], &r);
+    let shapes = cluster_shapes(&p, &list, range, 4);
+    assert_eq!(shapes.len(), 3, "{shapes:?}");
+    for s in &shapes {
+        assert_eq!(s.disks, 5);
+        assert!(
+            (s.radius_of_gyration - expected).abs() < 1e-9 * expected,
+            "{s:?}"
+        );
+        assert!((s.mass - 5.0 * p.grains.mass[0]).abs() < 1e-12);
+    }
+    assert_eq!(cluster_shapes(&p, &list, range, 2).len(), 4);
+    // A ring: 12 disks around a cell 12 d wide.
+    let ring = chain([0.2, 3.0], 12, d);
+    let (p, list) = bonded_scene([12.0 * d, 6.0], &ring);
+    assert!(cluster_shapes(&p, &list, range, 2).is_empty());
+}
+
+/// The mass-radius fit gives `d_F = 1` on straight chains and `d_F = 2` on compact square blocks.
+#[test]
+fn the_mass_radius_dimension_of_chains_is_one_and_of_blocks_two() {
+    use cohpack::analysis::aggregates::mass_radius_dimension;
+    use cohpack::model::clusters::cluster_shapes;
+    let d = 1.0 - 1e-4;
+    let range = LawParams::paper(0.005).adhesion_range;
+    let mut chains = Vec::new();
+    for (row, n) in [10, 14, 20, 28, 40].into_iter().enumerate() {
+        chains.extend(chain([5.0, 5.0 + 5.0 * row as f64], n, d));
+    }
+    let (p, list) = bonded_scene([100.0, 100.0], &chains);
+    let fit = mass_radius_dimension(&cluster_shapes(&p, &list, range, 10), 10).unwrap();
+    assert_eq!(fit.clusters, 5);
+    assert!((fit.fractal_dimension - 1.0).abs() < 0.01, "{fit:?}");
+    let mut blocks = Vec::new();
+    let mut x0 = 5.0;
+    for k in [4usize, 6, 8, 11, 16] {
+        for a in 0..k {
+            blocks.extend(chain([x0, 5.0 + a as f64 * d], k, d));
+        }
+        x0 += k as f64 + 5.0;
+    }
+    let (p, list) = bonded_scene([100.0, 100.0], &blocks);
+    let fit = mass_radius_dimension(&cluster_shapes(&p, &list, range, 10), 10).unwrap();
+    assert_eq!(fit.clusters, 5);
+    assert!((fit.fractal_dimension - 2.0).abs() < 0.03, "{fit:?}");
+    assert!(fit.fractal_dimension_err < 0.03, "{fit:?}");
+    // Clusters of one size only: no range, no fit.
+    let same: Vec<[f64; 2]> = (0..4)
+        .flat_map(|row| chain([5.0, 5.0 + 5.0 * row as f64], 12, d))
+        .collect();
+    let (p, list) = bonded_scene([100.0, 100.0], &same);
+    assert!(mass_radius_dimension(&cluster_shapes(&p, &list, range, 10), 10).is_none());
+}

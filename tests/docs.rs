@@ -1,9 +1,9 @@
 //! The reference documentation lists what the code has: every config key (`section.key`) and every
-//! column of `states.csv` and of `analyze`'s tables appears in `docs/reference.md`, in backticks.
+//! column of `states.csv`, `aggregation.csv` and of `analyze`'s tables appears in `docs/reference.md`, in backticks.
 
 use cohpack::commands::analyze::{CONSOLIDATION_COLUMNS, SCATTERING_COLUMNS, STRUCTURE_COLUMNS};
 use cohpack::io::config::Config;
-use cohpack::io::rundir::STATE_COLUMNS;
+use cohpack::io::rundir::{AGGREGATION_COLUMNS, STATE_COLUMNS};
 
 fn reference() -> String {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/reference.md");
@@ -61,6 +61,7 @@ fn every_column_is_in_the_reference() {
         .find("Columns of `states.csv`")
         .expect("docs/reference.md has no \"Columns of `states.csv`\"")..];
     let mut absent = missing(states, STATE_COLUMNS);
+    absent.extend(missing(outputs, AGGREGATION_COLUMNS));
     absent.extend(missing(
         outputs,
         STRUCTURE_COLUMNS

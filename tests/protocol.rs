@@ -198,6 +198,15 @@ fn a_resumed_run_gives_the_same_bits_as_an_uninterrupted_one() {
     assert!(aggregate.path().join("aggregated.json").exists());
     assert!(!aggregate.path().join("states/state-000.json").exists());
     run_sample(&config, 0, aggregate.path(), &resume).unwrap();
+    // The record of the aggregation is the same whether it stopped there or not, and not empty.
+    files_equal(
+        &full.path().join("aggregation.csv"),
+        &aggregate.path().join("aggregation.csv"),
+    );
+    let (header, rows) =
+        cohpack::io::table::read_csv(&full.path().join("aggregation.csv")).unwrap();
+    assert_eq!(header, cohpack::io::rundir::AGGREGATION_COLUMNS);
+    assert!(!rows.is_empty());
     for k in 0..6 {
         let name = format!("states/state-{k:03}.json");
         files_equal(&full.path().join(&name), &aggregate.path().join(&name));

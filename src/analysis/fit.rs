@@ -272,8 +272,22 @@ fn check_points(
     Ok(())
 }
 
-/// Linear least squares of `y = c + b t`: `(c, b, rss)`, `None` if the `t` are all equal.
-fn line_fit(t: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
+/// A straight line `y = c + b t` fitted by least squares ([`line_fit`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LineFit {
+    /// `c` and `b`.
+    pub intercept: f64,
+    pub slope: f64,
+    /// The residual sum of squares.
+    pub rss: f64,
+    /// Standard errors of `c` and `b` and their covariance, from the residuals (NaN with two points).
+    pub intercept_err: f64,
+    pub slope_err: f64,
+    pub covariance: f64,
+}
+
+/// Linear least squares of `y = c + b t`, `None` if the `t` are all equal.
+pub fn line_fit(t: &[f64], y: &[f64]) -> Option<LineFit> {
     let n = t.len() as f64;
     let tm = t.iter().sum::<f64>() / n;
     let ym = y.iter().sum::<f64>() / n;
@@ -285,7 +299,15 @@ fn line_fit(t: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
     let b = sty / stt;
     let c = ym - b * tm;
     let rss: f64 = t.iter().zip(y).map(|(a, v)| (v - c - b * a).powi(2)).sum();
-    Some((c, b, rss))
+    let s2 = if n > 2.0 { rss / (n - 2.0) } else { f64::NAN };
+    Some(LineFit {
+        intercept: c,
+        slope: b,
+        rss,
+        intercept_err: (s2 * (1.0 / n + tm * tm / stt)).sqrt(),
+        slope_err: (s2 / stt).sqrt(),
+        covariance: -tm * s2 / stt,
+    })
 }
 
 /// Smallest and largest `P*` of points given by `ln P*`.
@@ -307,7 +329,8 @@ pub fn fit_eq1(
     assembled.check()?;
     let (x, y) = curve.points(&window);
     check_points(Eq1::NAME, Eq1::PARAMETERS, &x, &window)?;
-    let (c, b, _) = line_fit(&x, &y).ok_or(FitError::Singular { model: Eq1::NAME })?;
+    let line = line_fit(&x, &y).ok_or(FitError::Singular { model: Eq1::NAME })?;
+    let (c, b) = (line.intercept, line.slope);
     let s = least_squares(&Eq1, &x, &y, &[c, -b])?;
     let (c, lambda) = (s.p[0], s.p[1]);
     if lambda.is_nan() || lambda <= 0.0 {
@@ -520,9 +543,9 @@ fn grid_start<T: Fn(f64, &[f64]) -> f64>(
         if !t.iter().all(|v| v.is_finite()) {
             continue;
         }
-        if let Some((c, b, rss)) = line_fit(&t, y) {
-            if best.as_ref().is_none_or(|bst| rss < bst.0) {
-                best = Some((rss, c, b, theta.clone()));
+        if let Some(line) = line_fit(&t, y) {
+            if best.as_ref().is_none_or(|bst| line.rss < bst.0) {
+                best = Some((line.rss, line.intercept, line.slope, theta.clone()));
             }
         }
     }
@@ -587,7 +610,7 @@ pub fn fit_eq3(
         .into_iter()
         .filter(|th| {
             let t: Vec<f64> = x.iter().map(|&xi| basis(xi, th)).collect();
-            line_fit(&t, &y).is_some_and(|(_, lam, _)| lam > 0.0)
+            line_fit(&t, &y).is_some_and(|line| line.slope > 0.0)
         })
         .collect();
     let (_, c, lambda, theta) =

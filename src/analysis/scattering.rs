@@ -53,6 +53,7 @@
 //! plateau meets the fitted power law, `I_0 = B k_c^(-d_F)`, and `xi = 2 pi / k_c`. Its uncertainty
 //! propagates those of `ln B`, `d_F` (with their covariance) and `ln I_0` (standard error of the mean).
 
+use crate::analysis::fit::line_fit;
 use crate::model::cell::wrap_unit;
 use crate::model::{Cell, Packing};
 use rayon::prelude::*;
@@ -871,43 +872,33 @@ pub fn fit_fractal_dimension(
     k_lo: f64,
     k_hi: f64,
 ) -> Result<PowerLawFit, ScatteringError> {
-    let points: Vec<(f64, f64)> = shells
+    let (x, y): (Vec<f64>, Vec<f64>) = shells
         .iter()
         .filter(|s| s.k >= k_lo && s.k <= k_hi && s.intensity > 0.0)
         .map(|s| (s.k.ln(), s.intensity.ln()))
-        .collect();
-    let n = points.len();
+        .unzip();
+    let n = x.len();
+    let too_few = ScatteringError::TooFewShells {
+        k_lo,
+        k_hi,
+        got: n,
+        needed: 3,
+    };
     if n < 3 {
-        return Err(ScatteringError::TooFewShells {
-            k_lo,
-            k_hi,
-            got: n,
-            needed: 3,
-        });
+        return Err(too_few);
     }
-    let nf = n as f64;
-    let x_mean = points.iter().map(|p| p.0).sum::<f64>() / nf;
-    let y_mean = points.iter().map(|p| p.1).sum::<f64>() / nf;
-    let sxx: f64 = points.iter().map(|p| (p.0 - x_mean).powi(2)).sum();
-    let sxy: f64 = points.iter().map(|p| (p.0 - x_mean) * (p.1 - y_mean)).sum();
-    let slope = sxy / sxx;
-    let intercept = y_mean - slope * x_mean;
-    let rss: f64 = points
-        .iter()
-        .map(|p| (p.1 - intercept - slope * p.0).powi(2))
-        .sum();
-    let s2 = rss / (nf - 2.0);
+    let line = line_fit(&x, &y).ok_or(too_few)?;
     Ok(PowerLawFit {
-        fractal_dimension: -slope,
-        fractal_dimension_err: (s2 / sxx).sqrt(),
-        log_prefactor: intercept,
-        log_prefactor_err: (s2 * (1.0 / nf + x_mean * x_mean / sxx)).sqrt(),
-        // cov(a, b) = -x_mean s^2 / Sxx, and d_F = -b.
-        covariance: x_mean * s2 / sxx,
+        fractal_dimension: -line.slope,
+        fractal_dimension_err: line.slope_err,
+        log_prefactor: line.intercept,
+        log_prefactor_err: line.intercept_err,
+        // d_F = -b.
+        covariance: -line.covariance,
         k_lo,
         k_hi,
         shells: n,
-        residual_std: s2.sqrt(),
+        residual_std: (line.rss / (n as f64 - 2.0)).sqrt(),
     })
 }
 

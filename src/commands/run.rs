@@ -10,8 +10,8 @@ use crate::dynamics::DynamicEquilibrator;
 use crate::equilibrium::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
 use crate::io::config::{Config, ConfigError, Solver};
 use crate::io::rundir::{
-    create_dir, read_checkpoint, sample_dir, write_checkpoint, write_states, Checkpoint, Phase,
-    RunError, StateRow,
+    create_dir, read_checkpoint, sample_dir, write_aggregation, write_checkpoint, write_states,
+    Checkpoint, ClusterRecord, Phase, RunError, StateRow,
 };
 use crate::io::snapshot::{self, SnapshotData};
 use crate::model::{LawParams, Load, Packing};
@@ -349,6 +349,7 @@ fn fresh_checkpoint(
         rows: Vec::new(),
         packing: SnapshotData::from_packing(packing),
         plan: None,
+        aggregation: Vec::new(),
     })
 }
 
@@ -458,6 +459,14 @@ impl SampleRun<'_> {
             })?;
             self.checkpoint.aggregation_steps += outcome.steps;
             self.checkpoint.aggregation_wall_s += t0.elapsed().as_secs_f64();
+            self.checkpoint.aggregation.push(ClusterRecord {
+                time: packing.time,
+                clusters: outcome.clusters.count,
+                largest_fraction: outcome.clusters.largest as f64 / packing.len() as f64,
+                mass_radius: outcome.mass_radius,
+                steps: self.checkpoint.aggregation_steps,
+            });
+            write_aggregation(self.dir, &self.checkpoint.aggregation)?;
             if outcome.done {
                 self.checkpoint.phase = Phase::States { done: 0 };
                 snapshot::save(&self.dir.join("aggregated.json"), packing)?;

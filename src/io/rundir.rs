@@ -5,11 +5,14 @@
 //! - `states.csv`: one row per equilibrium state (columns in [`STATE_COLUMNS`], [`StateRow`]);
 //! - `states/state-NNN.json` (restartable snapshot) and `states/state-NNN.xyz` (extended XYZ) per state;
 //! - `aggregated.json` / `aggregated.xyz`: the single cluster at the end of aggregation;
+//! - `aggregation.csv`: one row per aggregation chunk (columns in [`AGGREGATION_COLUMNS`],
+//!   [`ClusterRecord`]): the clusters and their mass-radius `d_F` as the gas aggregates;
 //! - `checkpoint.json`: what `--resume` continues from ([`Checkpoint`], rewritten atomically after every
 //!   aggregation chunk and every state). Every file is written atomically.
 //!
 //! An ensemble directory holds `sample-K/` subdirectories, each a run directory ([`sample_dirs`]).
 
+use crate::analysis::aggregates::MassRadiusFit;
 use crate::equilibrium::{SolverCounts, SolverError, StabilitySummary, Verdict};
 use crate::io::config::{Config, ConfigError};
 use crate::io::snapshot::{self, SnapshotData, SnapshotError};
@@ -211,6 +214,9 @@ pub struct Checkpoint {
     /// The states to reach, when they are not the config's plan (an unloading run from a saved state).
     #[serde(default)]
     pub(crate) plan: Option<Vec<PlannedState>>,
+    /// The clusters after each aggregation chunk (`aggregation.csv`).
+    #[serde(default)]
+    pub(crate) aggregation: Vec<ClusterRecord>,
 }
 
 impl Checkpoint {
@@ -228,6 +234,7 @@ impl Checkpoint {
             rows: Vec::new(),
             packing: SnapshotData::from_packing(packing),
             plan,
+            aggregation: Vec::new(),
         }
     }
 }
@@ -242,6 +249,62 @@ pub(crate) fn create_dir(path: &Path) -> Result<(), RunError> {
         path: path.display().to_string(),
         source,
     })
+}
+
+/// Columns of `aggregation.csv`.
+pub const AGGREGATION_COLUMNS: [&str; 9] = [
+    "time",
+    "clusters",
+    "largest_fraction",
+    "fitted_clusters",
+    "d_f_mass_radius",
+    "d_f_mass_radius_err",
+    "radius_of_gyration_lo",
+    "radius_of_gyration_hi",
+    "steps",
+];
+
+/// One row of `aggregation.csv`: the clusters at the end of an aggregation chunk.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ClusterRecord {
+    pub time: f64,
+    pub clusters: usize,
+    pub largest_fraction: f64,
+    /// The mass-radius fit over the clusters of at least
+    /// [`crate::protocol::aggregation::MASS_RADIUS_MIN_DISKS`] disks, if they span a range.
+    pub mass_radius: Option<MassRadiusFit>,
+    /// Aggregation steps so far.
+    pub steps: u64,
+}
+
+impl ClusterRecord {
+    fn cells(&self) -> Vec<String> {
+        let fit =
+            |f: fn(&MassRadiusFit) -> String| self.mass_radius.as_ref().map(f).unwrap_or_default();
+        vec![
+            format!("{:.3}", self.time),
+            self.clusters.to_string(),
+            format!("{:.5}", self.largest_fraction),
+            self.mass_radius
+                .map(|m| m.clusters)
+                .unwrap_or(0)
+                .to_string(),
+            fit(|m| format!("{:.4}", m.fractal_dimension)),
+            fit(|m| format!("{:.4}", m.fractal_dimension_err)),
+            fit(|m| format!("{:.4}", m.radius_lo)),
+            fit(|m| format!("{:.4}", m.radius_hi)),
+            self.steps.to_string(),
+        ]
+    }
+}
+
+pub(crate) fn write_aggregation(dir: &Path, rows: &[ClusterRecord]) -> Result<(), RunError> {
+    let cells: Vec<Vec<String>> = rows.iter().map(ClusterRecord::cells).collect();
+    Ok(write_csv(
+        &dir.join("aggregation.csv"),
+        &AGGREGATION_COLUMNS,
+        &cells,
+    )?)
 }
 
 pub(crate) fn write_states(dir: &Path, rows: &[StateRow]) -> Result<(), RunError> {

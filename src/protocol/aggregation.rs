@@ -13,10 +13,11 @@
 //! ([`Packing::spatial_order`]): the next chunk's force loop, and the consolidation after the last one,
 //! read neighbours' data from nearby memory (a function of the state alone, so resuming keeps the bits).
 
+use crate::analysis::aggregates::{mass_radius_dimension, MassRadiusFit};
 use crate::dynamics::bath::{BathNoise, LangevinBath};
 use crate::dynamics::{DynamicsParams, Integrator};
 use crate::equilibrium::{DynamicsError, Monitor, Progress};
-use crate::model::clusters::{find_clusters, Clusters};
+use crate::model::clusters::{cluster_shapes, find_clusters, Clusters};
 use crate::model::params::{check, positive, InvalidParameter};
 use crate::model::{LawParams, Load, Packing};
 use serde::{Deserialize, Serialize};
@@ -53,7 +54,14 @@ pub struct ChunkOutcome {
     /// Whether the stage is over ([`ClusterCheck::done`]).
     pub done: bool,
     pub steps: u64,
+    /// `d_F` of the clusters at the end of the chunk by their masses and radii of gyration (clusters
+    /// of at least [`MASS_RADIUS_MIN_DISKS`] disks), if they span a range.
+    pub mass_radius: Option<MassRadiusFit>,
 }
+
+/// The smallest cluster counted in the mass-radius `d_F` of [`ChunkOutcome::mass_radius`]: below about
+/// ten disks a cluster's radius of gyration is that of its few disks, not of a fractal.
+pub const MASS_RADIUS_MIN_DISKS: usize = 10;
 
 /// The bath of a Brownian aggregation, with the aggregation's step count before the chunk (the key of
 /// its random numbers).
@@ -114,12 +122,14 @@ pub fn aggregate_chunk(
             clusters: Some(clusters),
         });
     }
+    let shapes = cluster_shapes(packing, &it.list, range, MASS_RADIUS_MIN_DISKS);
     it.store_history(packing);
     *packing = packing.spatially_ordered();
     Ok(ChunkOutcome {
         clusters,
         done: check.done(&clusters, n),
         steps: it.steps,
+        mass_radius: mass_radius_dimension(&shapes, MASS_RADIUS_MIN_DISKS),
     })
 }
 
