@@ -19,8 +19,10 @@
 # resumes from its checkpoint when run again, so an interrupted map continues where it stopped; a
 # finished job returns at once. Each friction's aggregates are then measured together:
 #   WORK/df-g<FRICTION>.csv (each sample's d_F; `cohpack fractal`) and WORK/regimes.csv (per friction:
-#   the samples aggregated, those with a fractal range, the mean d_F and its standard error over them;
-#   the ballistic row has friction 0).
+#   the samples aggregated, those with a fractal range, the mean d_F of I(k) and its standard error over
+#   them; then the mass-radius d_F of the clusters, from each sample's aggregation.csv at the record with
+#   the most clusters fitted, its mean over the samples with a fit and the standard error (with one
+#   sample, its fit's error); the ballistic row has friction 0).
 set -euo pipefail
 work=${1:?usage: dla-regimes.sh WORK [JOBS] [JOB...]}
 jobs=${2:-$(nproc)}
@@ -67,7 +69,8 @@ if [ $# -gt 0 ]; then printf '%s\n' "$@"; else
 fi | xargs -P "$jobs" -L 1 bash -c 'aggregate "$@"' _
 
 # d_F of every friction whose aggregates are all there.
-echo "friction,temperature,samples,fitted,d_f,d_f_err" > "$work/regimes.csv.tmp"
+echo "friction,temperature,samples,fitted,d_f,d_f_err,mass_radius_fitted,d_f_mass_radius,d_f_mass_radius_err" \
+  > "$work/regimes.csv.tmp"
 for name in ballistic $(for f in $frictions; do echo "g$f"; done); do
   dirs=()
   for k in $(seq 0 $((samples - 1))); do
@@ -79,7 +82,16 @@ for name in ballistic $(for f in $frictions; do echo "g$f"; done); do
   # "mean d_F over M of S files: D ± E (...)": M samples had a fractal range.
   read -r m d e <<< "$(sed -E 's/mean d_F over ([0-9]+) of [0-9]+ files: ([0-9.NaN-]+) ± ([0-9.NaN-]+).*/\1 \2 \3/' <<< "$line")"
   case $name in ballistic) f=0 t=0 ;; *) f=${name#g} t=$temperature ;; esac
-  echo "$f,$t,${#dirs[@]},$m,$d,$e" >> "$work/regimes.csv.tmp"
+  # The mass-radius d_F of each sample at its record with the most clusters fitted, then over samples.
+  mr=$(for dir in "${dirs[@]}"; do
+    [ -f "$dir/aggregation.csv" ] || continue
+    awk -F, 'NR > 1 && $4 > best { best = $4; d = $5; e = $6 } END { if (best > 0) print d, e }' \
+      "$dir/aggregation.csv"
+  done | awk '{ n++; s += $1; q += $1 * $1; e = $2 }
+    END { if (n == 0) { print "0,," } else if (n == 1) { printf "1,%.4f,%.4f\n", s, e }
+          else { m = s / n; v = (q - n * m * m) / (n - 1); if (v < 0) v = 0
+                 printf "%d,%.4f,%.4f\n", n, m, sqrt(v / n) } }')
+  echo "$f,$t,${#dirs[@]},$m,$d,$e,$mr" >> "$work/regimes.csv.tmp"
 done
 mv "$work/regimes.csv.tmp" "$work/regimes.csv"
 echo "wrote $work/regimes.csv"
