@@ -15,14 +15,17 @@
 #   DLA_TEMPERATURE the bath temperature in units of F0 D0 / 2 (default 0.5)
 #   DLA_FRACTION    aggregation.largest_cluster_fraction (default 0.9)
 #   DLA_NOISE       aggregation.bath_noise (default gaussian)
+#   DLA_CHECKPOINT  aggregation.checkpoint_interval in T0, the spacing of aggregation.csv's records
+#                   (default 10)
 # Each job runs `cohpack run --aggregate-only --sample K` into WORK/g<FRICTION> (or WORK/ballistic) and
 # resumes from its checkpoint when run again, so an interrupted map continues where it stopped; a
 # finished job returns at once. Each friction's aggregates are then measured together:
 #   WORK/df-g<FRICTION>.csv (each sample's d_F; `cohpack fractal`) and WORK/regimes.csv (per friction:
 #   the samples aggregated, those with a fractal range, the mean d_F of I(k) and its standard error over
-#   them; then the mass-radius d_F of the clusters, from each sample's aggregation.csv at the record with
-#   the most clusters fitted, its mean over the samples with a fit and the standard error (with one
-#   sample, its fit's error); the ballistic row has friction 0).
+#   them; then the mass-radius d_F of the clusters: each sample's median over the records of its growth
+#   stage in aggregation.csv (at least 10 clusters fitted, radii spanning a factor 4), its mean over the
+#   samples that have such records and the standard error (none with one sample); the ballistic row has
+#   friction 0).
 set -euo pipefail
 work=${1:?usage: dla-regimes.sh WORK [JOBS] [JOB...]}
 jobs=${2:-$(nproc)}
@@ -36,12 +39,14 @@ frictions=${DLA_FRICTIONS:-0.001 0.01 0.1 1}
 temperature=${DLA_TEMPERATURE:-0.5}
 fraction=${DLA_FRACTION:-0.9}
 noise=${DLA_NOISE:-gaussian}
-export work bin config n samples temperature fraction noise
+checkpoint=${DLA_CHECKPOINT:-10}
+export work bin config n samples temperature fraction noise checkpoint
 
 aggregate() { # FRICTION K
   local f=$1 k=$2 name out
   local keys=(--set "sample.n=$n" --set "sample.samples=$samples"
-    --set "aggregation.largest_cluster_fraction=$fraction")
+    --set "aggregation.largest_cluster_fraction=$fraction"
+    --set "aggregation.checkpoint_interval=$checkpoint")
   if [ "$f" = ballistic ]; then
     name=ballistic
   else
@@ -82,13 +87,14 @@ for name in ballistic $(for f in $frictions; do echo "g$f"; done); do
   # "mean d_F over M of S files: D ± E (...)": M samples had a fractal range.
   read -r m d e <<< "$(sed -E 's/mean d_F over ([0-9]+) of [0-9]+ files: ([0-9.NaN-]+) ± ([0-9.NaN-]+).*/\1 \2 \3/' <<< "$line")"
   case $name in ballistic) f=0 t=0 ;; *) f=${name#g} t=$temperature ;; esac
-  # The mass-radius d_F of each sample at its record with the most clusters fitted, then over samples.
+  # The mass-radius d_F of each sample: the median over its records of the growth stage (at least 10
+  # clusters fitted, radii spanning a factor 4), then the mean over the samples.
   mr=$(for dir in "${dirs[@]}"; do
     [ -f "$dir/aggregation.csv" ] || continue
-    awk -F, 'NR > 1 && $4 > best { best = $4; d = $5; e = $6 } END { if (best > 0) print d, e }' \
-      "$dir/aggregation.csv"
-  done | awk '{ n++; s += $1; q += $1 * $1; e = $2 }
-    END { if (n == 0) { print "0,," } else if (n == 1) { printf "1,%.4f,%.4f\n", s, e }
+    awk -F, 'NR > 1 && $4 >= 10 && $8 >= 4 * $7 { print $5 }' "$dir/aggregation.csv" | sort -g |
+      awk '{ v[NR] = $1 } END { if (NR > 0) print (NR % 2 ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2), NR }'
+  done | awk '{ n++; s += $1; q += $1 * $1 }
+    END { if (n == 0) { print "0,," } else if (n == 1) { printf "1,%.4f,\n", s }
           else { m = s / n; v = (q - n * m * m) / (n - 1); if (v < 0) v = 0
                  printf "%d,%.4f,%.4f\n", n, m, sqrt(v / n) } }')
   echo "$f,$t,${#dirs[@]},$m,$d,$e,$mr" >> "$work/regimes.csv.tmp"
