@@ -42,6 +42,10 @@ noise=${DLA_NOISE:-gaussian}
 checkpoint=${DLA_CHECKPOINT:-10}
 export work bin config n samples temperature fraction noise checkpoint
 
+# The run directory of sample K of a run into OUT (a single sample is written into OUT itself).
+sample_dir() { if [ "$samples" -gt 1 ]; then echo "$1/sample-$2"; else echo "$1"; fi; }
+export -f sample_dir
+
 aggregate() { # FRICTION K
   local f=$1 k=$2 name out
   local keys=(--set "sample.n=$n" --set "sample.samples=$samples"
@@ -57,7 +61,7 @@ aggregate() { # FRICTION K
   fi
   out=$work/$name
   local resume=()
-  [ -f "$out/sample-$k/checkpoint.json" ] && resume=(--resume)
+  [ -f "$(sample_dir "$out" "$k")/checkpoint.json" ] && resume=(--resume)
   echo "$name sample $k: start $(date -u +%FT%TZ)"
   RAYON_NUM_THREADS=1 "$bin" run "$config" "${keys[@]}" --aggregate-only --sample "$k" \
     --out "$out" "${resume[@]}" >> "$work/$name-$k.log" 2>&1
@@ -79,7 +83,8 @@ echo "friction,temperature,samples,fitted,d_f,d_f_err,mass_radius_fitted,d_f_mas
 for name in ballistic $(for f in $frictions; do echo "g$f"; done); do
   dirs=()
   for k in $(seq 0 $((samples - 1))); do
-    [ -f "$work/$name/sample-$k/aggregated.json" ] && dirs+=("$work/$name/sample-$k")
+    dir=$(sample_dir "$work/$name" "$k")
+    [ -f "$dir/aggregated.json" ] && dirs+=("$dir")
   done
   [ ${#dirs[@]} -gt 0 ] || continue
   line=$("$bin" fractal "${dirs[@]}" --out "$work/df-$name" | tail -n 1)
