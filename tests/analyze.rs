@@ -6,6 +6,7 @@ use cohpack::analysis::ensemble::{average_at_equal_pressure, CurvePoint};
 use cohpack::commands::analyze::{
     analyze, AnalyzeOptions, CONSOLIDATION_COLUMNS, SCATTERING_COLUMNS, STRUCTURE_COLUMNS,
 };
+use cohpack::commands::crossval::DeltaOverRamp;
 use cohpack::commands::merge::merge;
 use cohpack::commands::run::{run, run_one_sample};
 use cohpack::commands::summary::Reference;
@@ -231,6 +232,22 @@ fn averaging_two_known_curves_gives_mean_spread_and_standard_error() {
     assert_eq!(avg[3].stage, "unloading");
     assert_eq!(avg[3].count[0], 1);
     assert!((avg[3].mean[0] - 0.75).abs() < 1e-12);
+}
+
+#[test]
+fn the_solvers_difference_over_a_ramp_has_its_mean_error_spread_and_sign_count() {
+    // Four states: mean 0.001, deviations -0.003, 0.001, 0.003, -0.001 -> variance 20e-6 / 3.
+    let d = DeltaOverRamp::of(&[-0.002, 0.002, 0.004, 0.0]);
+    let std = (20e-6f64 / 3.0).sqrt();
+    assert!((d.spread.mean - 0.001).abs() < 1e-15);
+    assert!((d.spread.std - std).abs() < 1e-15);
+    assert!((d.spread.err - std / 2.0).abs() < 1e-15);
+    assert_eq!((d.spread.count, d.positive), (4, 2));
+    assert!((d.largest - 0.004).abs() < 1e-15);
+    // One state: a mean and no spread.
+    let one = DeltaOverRamp::of(&[-0.003]);
+    assert!((one.spread.mean + 0.003).abs() < 1e-15 && one.spread.std.is_nan());
+    assert_eq!((one.positive, one.largest), (0, 0.003));
 }
 
 fn check_fits_json(path: &Path) -> serde_json::Value {

@@ -32,6 +32,41 @@ pub struct AveragedPoint {
     pub count: Vec<usize>,
 }
 
+/// The mean of a set of values, its sample standard deviation and the standard error of the mean
+/// (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Spread {
+    /// The mean (NaN for no values).
+    pub mean: f64,
+    /// The sample standard deviation, `n - 1` in the denominator (NaN for fewer than two values).
+    pub std: f64,
+    /// The standard error of the mean, `std / sqrt(n)` (NaN for fewer than two values).
+    pub err: f64,
+    /// The number `n` of values.
+    pub count: usize,
+}
+
+/// The [`Spread`] of `values`, all of them (the caller leaves out what does not count).
+pub fn spread(values: &[f64]) -> Spread {
+    let n = values.len();
+    let mean = if n > 0 {
+        values.iter().sum::<f64>() / n as f64
+    } else {
+        f64::NAN
+    };
+    let std = if n > 1 {
+        (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    Spread {
+        mean,
+        std,
+        err: std / (n as f64).sqrt(),
+        count: n,
+    }
+}
+
 fn same_pressure(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-9 * a.abs().max(b.abs())
 }
@@ -83,21 +118,11 @@ pub fn average_at_equal_pressure(curves: &[Vec<CurvePoint>]) -> Vec<AveragedPoin
                 count: Vec::with_capacity(width),
             };
             for v in values {
-                let n = v.len();
-                let mean = if n > 0 {
-                    v.iter().sum::<f64>() / n as f64
-                } else {
-                    f64::NAN
-                };
-                let std = if n > 1 {
-                    (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-                } else {
-                    f64::NAN
-                };
-                out.mean.push(mean);
-                out.std.push(std);
-                out.err.push(std / (n as f64).sqrt());
-                out.count.push(n);
+                let s = spread(&v);
+                out.mean.push(s.mean);
+                out.std.push(s.std);
+                out.err.push(s.err);
+                out.count.push(s.count);
             }
             out
         })

@@ -15,7 +15,9 @@
 //! with its standard error ([`crate::analysis::ensemble`]): a difference between the solvers that the
 //! samples share is a bias, one that changes sign between them is the path's scatter.
 
-use crate::analysis::ensemble::{average_at_equal_pressure, AveragedPoint, CurvePoint};
+use crate::analysis::ensemble::{
+    average_at_equal_pressure, spread, AveragedPoint, CurvePoint, Spread,
+};
 use crate::commands::run::{run_plan, run_sample, RunOptions, SampleSummary};
 use crate::commands::{run_options, ArgHelp, ConfigSource, Output, Quiet, Resume};
 use crate::io::config::{Config, Solver};
@@ -81,17 +83,60 @@ pub fn execute(args: CrossvalArgs) -> anyhow::Result<()> {
             p.p_star, p.count[0], p.mean[0], p.mean[1], p.mean[2], p.err[2]
         );
     }
+    if !compared.ensemble.is_empty() {
+        let deltas: Vec<f64> = compared
+            .ensemble
+            .iter()
+            .filter(|p| p.stage == Stage::Consolidation.name())
+            .map(|p| p.mean[2])
+            .collect();
+        println!("mean curves: {}", DeltaOverRamp::of(&deltas).sentence());
+    }
     Ok(())
 }
 
+/// `Phi_static - Phi_dynamic` over the consolidation states of one ramp: its mean with the standard
+/// error over the states (which are not independent: each state starts from the last), its standard
+/// deviation, how many are positive and the largest in size. A bias of one solver is a mean beyond its
+/// error; the path's scatter shows in the standard deviation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeltaOverRamp {
+    pub spread: Spread,
+    pub positive: usize,
+    pub largest: f64,
+}
+
+impl DeltaOverRamp {
+    pub fn of(deltas: &[f64]) -> Self {
+        DeltaOverRamp {
+            spread: spread(deltas),
+            positive: deltas.iter().filter(|d| **d > 0.0).count(),
+            largest: deltas.iter().fold(0.0, |m: f64, d| m.max(d.abs())),
+        }
+    }
+
+    fn sentence(&self) -> String {
+        let s = &self.spread;
+        format!(
+            "over the {} consolidation states Phi_static - Phi_dynamic = {:+.4} ± {:.4} (standard deviation {:.4}, {} positive, largest |.| {:.4})",
+            s.count, s.mean, s.err, s.std, self.positive, self.largest
+        )
+    }
+}
+
 fn print_comparison(csv: &Path, rows: &[CrossRow]) {
-    let worst = rows.iter().map(|r| r.delta_phi().abs()).fold(0.0, f64::max);
-    let wall = |f: fn(&CrossRow) -> f64| rows.iter().skip(1).map(f).sum::<f64>();
+    let consolidation = || {
+        rows.iter()
+            .filter(|r| r.dynamic.stage == Stage::Consolidation.name())
+    };
+    let deltas: Vec<f64> = consolidation().map(CrossRow::delta_phi).collect();
+    let wall = |f: fn(&CrossRow) -> f64| consolidation().map(f).sum::<f64>();
     let (wd, ws) = (wall(|r| r.dynamic.wall_s), wall(|r| r.stat.wall_s));
     println!(
-        "{}: {} states, largest |Phi_static - Phi_dynamic| = {worst:.4}; consolidation wall time dynamic {wd:.1} s, static {ws:.1} s (x{:.2})",
+        "{}: {} states, {}; consolidation wall time dynamic {wd:.1} s, static {ws:.1} s (x{:.2})",
         csv.display(),
         rows.len(),
+        DeltaOverRamp::of(&deltas).sentence(),
         wd / ws
     );
 }

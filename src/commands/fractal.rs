@@ -10,6 +10,7 @@
 //! intensity, intensity_err, modes` per shell) and `OUT.svg/.png` (`I(k)` of every file in log-log, the
 //! fitted power laws dashed).
 
+use crate::analysis::ensemble::spread;
 use crate::analysis::scattering::{scattering_spectrum, Scatterers, Spectrum};
 use crate::commands::analyze::{fractal_fit, spectrum_curves, AnalyzeOptions, FractalFit};
 use crate::commands::ArgHelp;
@@ -145,17 +146,11 @@ pub fn mean_fractal(files: &[FileFractal]) -> MeanFractal {
         .iter()
         .filter_map(|f| f.fit.map(|fit| fit.power_law.fractal_dimension))
         .collect();
-    let n = d.len();
-    let mean = d.iter().sum::<f64>() / n as f64;
-    let err = if n > 1 {
-        (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64 / n as f64).sqrt()
-    } else {
-        f64::NAN
-    };
+    let s = spread(&d);
     MeanFractal {
-        d_f: mean,
-        d_f_err: err,
-        files: n,
+        d_f: s.mean,
+        d_f_err: s.err,
+        files: s.count,
     }
 }
 
