@@ -62,19 +62,22 @@ pub enum Relaxation {
     Fire,
 }
 
-/// The masses the dynamic relaxation gives the disks. Equilibrium does not depend on them: only the
-/// path of the relaxation does, and its cost, through the stable time step.
+/// The masses the dynamic relaxation gives the disks. An equilibrium does not depend on them, but the
+/// path of the relaxation does, and in a plastic collapse the path decides which equilibrium is
+/// reached: the uniform masses assemble loose aggregates without rolling resistance about 0.026 denser
+/// than the dynamics (validation/table2-barostat.md), the physical ones within 0.0025. Hence the
+/// physical default; the uniform masses are a faster option for scenes that do not collapse.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RelaxationMasses {
     /// The disks' own masses `m (d/a)^2` and inertias `m_i d^2 / 8`.
+    #[default]
     Physical,
     /// Every disk the mass `m` of a disk of diameter `a` and the inertia `m R_i^2`. The contact
     /// stiffnesses do not depend on the size, so the lightest disks set the time step: with the
     /// physical masses a contact between two of the smallest disks has `omega_max = sqrt(24 K_T / m)`
     /// (its rim rotation is the stiffest mode), here `sqrt(4 K_T / m)`, a 2.45 times longer step; the
     /// mean mass grows only 1.7 times, so the relaxation's dynamics slows by 1.3.
-    #[default]
     Uniform,
 }
 
@@ -178,7 +181,7 @@ impl Default for StaticParams {
             handoff: 1e-2,
             relaxation_time_step_factor: 0.5,
             relaxation_drag: None,
-            relaxation_masses: RelaxationMasses::Uniform,
+            relaxation_masses: RelaxationMasses::Physical,
             relaxation_cell_mass_below: 0.0,
             unstable_retries: 2,
         }
