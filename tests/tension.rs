@@ -364,3 +364,66 @@ fn strengths_of_a_real_state() {
         );
     }
 }
+
+/// `tension-figure --ensemble`: the mean and standard error over the samples' tables at each `P_c*`,
+/// a method missing from one sample counting in no mean, written to OUT.csv beside the figure; a
+/// directory without sample tables is refused by name.
+#[test]
+fn the_ensemble_strength_is_the_mean_and_standard_error_over_the_samples() {
+    use cohpack::commands::tension::{execute_figure, TensionFigureArgs, TENSION_COLUMNS};
+    let dir = tempfile::tempdir().unwrap();
+    let ensemble = dir.path().join("ballistic");
+    let header = TENSION_COLUMNS.join(",");
+    // Two samples, two states each; sample b has no LP at P_c* = 1.
+    let tables = [
+        (
+            "sample-a",
+            "0.010000,0.50,2.6,,0.06,0.08,0.010,0.5,0.05\n1.000000,0.72,3.1,,0.24,0.23,0.28,0.9,",
+        ),
+        (
+            "sample-b",
+            "0.010000,0.54,2.8,,0.08,0.10,0.014,0.7,0.03\n1.000000,0.74,3.3,,0.26,0.25,,1.1,",
+        ),
+    ];
+    for (name, rows) in tables {
+        std::fs::create_dir_all(ensemble.join(name)).unwrap();
+        std::fs::write(
+            ensemble.join(name).join("tension.csv"),
+            format!("{header}\n{rows}\n"),
+        )
+        .unwrap();
+    }
+    let out = dir.path().join("strength");
+    let args = |dirs: Vec<std::path::PathBuf>| TensionFigureArgs {
+        dirs,
+        ensemble: true,
+        output: cohpack::commands::Output { out: out.clone() },
+        labels: cohpack::commands::Labels {
+            labels: vec!["ballistic".into()],
+        },
+    };
+    execute_figure(args(vec![ensemble.clone()])).unwrap();
+    let (head, cells) = cohpack::io::table::read_csv(&out.with_extension("csv")).unwrap();
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap();
+    let value = |row: usize, name: &str| cells[row][col(name)].parse::<f64>().ok();
+    assert_eq!(cells.len(), 2);
+    assert_eq!(cells[0][col("ensemble")], "ballistic");
+    assert_eq!(value(0, "samples"), Some(2.0));
+    // Mean and standard error of two values x, y: (x + y) / 2 and |x - y| / 2.
+    let close = |a: Option<f64>, b: f64| (a.unwrap() - b).abs() < 1e-9;
+    assert!(close(value(0, "solid_fraction"), 0.52) && close(value(0, "solid_fraction_err"), 0.02));
+    assert!(close(value(0, "pt_stepwise_static"), 0.07));
+    assert!(close(value(0, "pt_stepwise_static_err"), 0.01));
+    assert!(close(value(1, "z"), 3.2) && close(value(1, "z_err"), 0.1));
+    // One sample with an LP at P_c* = 1: its value, no error; no sample with a dynamic test: empty.
+    assert!(close(value(1, "pt_lp"), 0.28));
+    assert_eq!(value(1, "pt_lp_err"), None);
+    assert_eq!(value(0, "pt_stepwise_dynamic"), None);
+    assert!(out.with_extension("svg").exists() && out.with_extension("png").exists());
+    // A run directory is not an ensemble.
+    let err = execute_figure(args(vec![ensemble.join("sample-a")])).unwrap_err();
+    assert!(
+        err.to_string().contains("sample-a") && err.to_string().contains("*/tension.csv"),
+        "{err}"
+    );
+}

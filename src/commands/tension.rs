@@ -1,6 +1,7 @@
 //! The `tension` command: tensile strength of the states of a consolidation run (docs/MODEL.md sections
 //! 7.5, 7.6 and 8; the paper's Fig. 5); and `tension-figure`, the figure of several of its outputs
-//! together ([`tension_figure`]).
+//! together ([`tension_figure`]), or of ensembles of them, each drawn as its mean and standard error
+//! at each `P_c*` ([`mean_tension`], the averages of [`crate::analysis::ensemble`]).
 //!
 //! For each chosen state (consolidated at `P_c*`):
 //! 1. unload it to a small pressure `P_u*` (default: the run's assembly pressure) with the run's
@@ -18,6 +19,7 @@
 //! `solid_fraction` and `z` are those of the unloaded state (the state tested); `z` counts the closed
 //! contacts over all disks, rattlers included, as the Rumpf estimate does.
 
+use crate::analysis::ensemble::{average_at_equal_pressure, AveragedPoint, CurvePoint};
 use crate::commands::{ArgHelp, Labels, Output, Quiet, RunDirs};
 use crate::dynamics::DynamicEquilibrator;
 use crate::equilibrium::{Equilibrator, Silent};
@@ -175,7 +177,9 @@ pub fn execute(args: TensionArgs) -> anyhow::Result<()> {
 }
 
 /// Draw the tension figure of several finished `tension` outputs together (e.g. with and without
-/// rolling resistance): reads DIR/tension.csv of each, writes OUT.svg and OUT.png.
+/// rolling resistance): reads DIR/tension.csv of each, writes OUT.svg and OUT.png. With --ensemble each
+/// DIR is an ensemble, the `tension` outputs of its samples in DIR/*/tension.csv: the figure shows their
+/// mean and standard error at each P_c*, OUT.csv holds them, and a table of them is printed.
 #[derive(clap::Args)]
 #[command(
     arg_help("out", "The figure's path without extension"),
@@ -185,8 +189,13 @@ pub fn execute(args: TensionArgs) -> anyhow::Result<()> {
     )
 )]
 pub struct TensionFigureArgs {
-    /// Output directories of `cohpack tension` (each with its tension.csv).
+    /// Output directories of `cohpack tension` (each with its tension.csv), or with --ensemble
+    /// directories of them (one subdirectory per sample).
     pub dirs: Vec<PathBuf>,
+    /// Each DIR is an ensemble (DIR/*/tension.csv): draw and tabulate the mean ± standard error over
+    /// its samples at each P_c*, and write OUT.csv.
+    #[arg(long)]
+    pub ensemble: bool,
     #[command(flatten)]
     pub output: Output,
     #[command(flatten)]
@@ -196,22 +205,157 @@ pub struct TensionFigureArgs {
 /// `cohpack tension-figure`: read the tables, draw the figure and say where.
 pub fn execute_figure(args: TensionFigureArgs) -> anyhow::Result<()> {
     let out = &args.output.out;
-    let mut runs = Vec::new();
+    let mut groups = Vec::new();
     for (k, dir) in args.dirs.iter().enumerate() {
-        let rows = read_tension_csv(&dir.join("tension.csv"))?;
-        let label = args.labels.labels.get(k).cloned().unwrap_or_else(|| {
-            dir.file_name()
-                .map_or(format!("run {k}"), |n| n.to_string_lossy().to_string())
-        });
-        runs.push((label, rows));
+        let samples = if args.ensemble {
+            read_ensemble_tension(dir)?
+        } else {
+            vec![read_tension_csv(&dir.join("tension.csv"))?]
+        };
+        groups.push((args.labels.of(k, dir), samples));
     }
-    tension_figure(out, &runs)?;
+    let means: Vec<(String, Vec<AveragedPoint>)> = groups
+        .iter()
+        .map(|(label, samples)| (label.clone(), mean_tension(samples)))
+        .collect();
+    strength_figure(out, &means)?;
+    if args.ensemble {
+        let csv = out.with_extension("csv");
+        write_mean_tension(&csv, &means)?;
+        print!("{}", mean_tension_table(&means));
+        println!("{}: the means and standard errors", csv.display());
+    }
     println!(
-        "{} and .png: {} runs",
+        "{} and .png: {} {}",
         out.with_extension("svg").display(),
-        runs.len()
+        groups.len(),
+        if args.ensemble { "ensembles" } else { "runs" }
     );
     Ok(())
+}
+
+/// The tables of an ensemble's samples: `dir/*/tension.csv`, in the order of the subdirectories' names.
+pub fn read_ensemble_tension(dir: &Path) -> Result<Vec<Vec<TensionRow>>, RunError> {
+    let input = |message: String| RunError::Input {
+        path: dir.display().to_string(),
+        message,
+    };
+    let entries = std::fs::read_dir(dir).map_err(|e| input(e.to_string()))?;
+    let mut tables: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path().join("tension.csv")))
+        .filter(|p| p.is_file())
+        .collect();
+    tables.sort();
+    if tables.is_empty() {
+        return Err(input(
+            "no */tension.csv: an ensemble directory holds one `cohpack tension` output per sample"
+                .to_string(),
+        ));
+    }
+    tables.iter().map(|p| read_tension_csv(p)).collect()
+}
+
+/// The quantities of `tension.csv` after `p_c`, in its order: the values averaged by [`mean_tension`].
+pub const TENSION_QUANTITIES: &[&str] = TENSION_COLUMNS.split_at(1).1;
+
+/// The strengths of an ensemble at each consolidation pressure: per quantity of
+/// [`TENSION_QUANTITIES`], the mean, spread and count over the samples that have it at that `P_c*` (a
+/// method not run or failed counts in no mean). One sample gives its own values, with NaN errors.
+pub fn mean_tension(samples: &[Vec<TensionRow>]) -> Vec<AveragedPoint> {
+    let missing = |x: Option<f64>| x.unwrap_or(f64::NAN);
+    let curves: Vec<Vec<CurvePoint>> = samples
+        .iter()
+        .map(|rows| {
+            rows.iter()
+                .map(|r| CurvePoint {
+                    stage: "tension".to_string(),
+                    p_star: r.p_c,
+                    values: vec![
+                        r.solid_fraction,
+                        r.z,
+                        missing(r.pt_stepwise_dynamic),
+                        missing(r.pt_stepwise_static),
+                        missing(r.pt_smooth),
+                        missing(r.pt_lp),
+                        r.rumpf,
+                        missing(r.peak_strain),
+                    ],
+                })
+                .collect()
+        })
+        .collect();
+    let mut points = average_at_equal_pressure(&curves);
+    points.sort_by(|a, b| a.p_star.total_cmp(&b.p_star));
+    points
+}
+
+/// `path`: per ensemble and `P_c*`, the number of samples and each quantity's mean and standard
+/// error (`<quantity>`, `<quantity>_err`; empty where no sample has it).
+fn write_mean_tension(path: &Path, means: &[(String, Vec<AveragedPoint>)]) -> Result<(), RunError> {
+    let mut header = vec![
+        "ensemble".to_string(),
+        "p_c".to_string(),
+        "samples".to_string(),
+    ];
+    for q in TENSION_QUANTITIES {
+        header.push(q.to_string());
+        header.push(format!("{q}_err"));
+    }
+    let mut cells = Vec::new();
+    for (label, points) in means {
+        for p in points {
+            let mut row = vec![
+                label.clone(),
+                format!("{:.6}", p.p_star),
+                p.count.iter().max().copied().unwrap_or(0).to_string(),
+            ];
+            for q in 0..TENSION_QUANTITIES.len() {
+                row.push(cell(Some(p.mean[q])));
+                row.push(cell(Some(p.err[q])));
+            }
+            cells.push(row);
+        }
+    }
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    write_csv(path, &header, &cells)?;
+    Ok(())
+}
+
+/// A Markdown table of the ensembles' means ± standard errors, with the columns some sample has.
+pub fn mean_tension_table(means: &[(String, Vec<AveragedPoint>)]) -> String {
+    let shown: Vec<usize> = (0..TENSION_QUANTITIES.len())
+        .filter(|&q| {
+            means
+                .iter()
+                .any(|(_, points)| points.iter().any(|p| p.mean[q].is_finite()))
+        })
+        .collect();
+    let mut text = String::from("| ensemble | P_c* | samples |");
+    for &q in &shown {
+        text += &format!(" {} |", TENSION_QUANTITIES[q]);
+    }
+    text += "\n|---|---|---|";
+    text += &"---|".repeat(shown.len());
+    text += "\n";
+    for (label, points) in means {
+        for p in points {
+            text += &format!(
+                "| {label} | {} | {} |",
+                p.p_star,
+                p.count.iter().max().copied().unwrap_or(0)
+            );
+            for &q in &shown {
+                let (m, e) = (p.mean[q], p.err[q]);
+                text += &match (m.is_finite(), e.is_finite()) {
+                    (false, _) => " |".to_string(),
+                    (true, false) => format!(" {m:.4} |"),
+                    (true, true) => format!(" {m:.4} ± {e:.4} |"),
+                };
+            }
+            text += "\n";
+        }
+    }
+    text
 }
 
 /// Columns of `tension.csv`.
@@ -749,14 +893,27 @@ pub fn read_tension_csv(path: &Path) -> Result<Vec<TensionRow>, RunError> {
 /// The figure `stem.svg/.png`: each run's strengths against `P_c*` (log x), labelled with the run's
 /// label (e.g. its `mu_R/a`).
 pub fn tension_figure(stem: &Path, runs: &[(String, Vec<TensionRow>)]) -> Result<(), RunError> {
+    let means: Vec<(String, Vec<AveragedPoint>)> = runs
+        .iter()
+        .map(|(label, rows)| (label.clone(), mean_tension(std::slice::from_ref(rows))))
+        .collect();
+    strength_figure(stem, &means)
+}
+
+/// The figure `stem.svg/.png` of [`mean_tension`]'s points: each ensemble's strengths against `P_c*`
+/// (log x), with their standard errors where there are several samples.
+pub fn strength_figure(
+    stem: &Path,
+    groups: &[(String, Vec<AveragedPoint>)],
+) -> Result<(), RunError> {
     use crate::io::figures::{Curve, Plot, Style};
-    type Pick = fn(&TensionRow) -> Option<f64>;
-    let methods: [(&str, Pick); 5] = [
-        ("stepwise dynamic", |r| r.pt_stepwise_dynamic),
-        ("stepwise static", |r| r.pt_stepwise_static),
-        ("smooth", |r| r.pt_smooth),
-        ("limit LP", |r| r.pt_lp),
-        ("Rumpf", |r| Some(r.rumpf)),
+    // Each method's index into TENSION_QUANTITIES.
+    let methods: [(&str, usize); 5] = [
+        ("stepwise dynamic", 2),
+        ("stepwise static", 3),
+        ("smooth", 4),
+        ("limit LP", 5),
+        ("Rumpf", 6),
     ];
     // One colour per method, one line style per run.
     let styles = [
@@ -766,12 +923,16 @@ pub fn tension_figure(stem: &Path, runs: &[(String, Vec<TensionRow>)]) -> Result
         Style::Line,
     ];
     let mut curves = Vec::new();
-    for (k, (label, rows)) in runs.iter().enumerate() {
-        for (color, (name, pick)) in methods.iter().enumerate() {
-            let points: Vec<(f64, f64)> = rows
+    for (k, (label, rows)) in groups.iter().enumerate() {
+        for (color, &(name, q)) in methods.iter().enumerate() {
+            let shown: Vec<&AveragedPoint> =
+                rows.iter().filter(|p| p.mean[q].is_finite()).collect();
+            let points: Vec<(f64, f64)> = shown.iter().map(|p| (p.p_star, p.mean[q])).collect();
+            let errors: Vec<f64> = shown
                 .iter()
-                .filter_map(|r| pick(r).filter(|y| y.is_finite()).map(|y| (r.p_c, y)))
+                .map(|p| if p.err[q].is_finite() { p.err[q] } else { 0.0 })
                 .collect();
+            let errors = shown.iter().any(|p| p.err[q].is_finite()).then_some(errors);
             if !points.is_empty() {
                 curves.push(Curve {
                     label: if label.is_empty() {
@@ -780,7 +941,7 @@ pub fn tension_figure(stem: &Path, runs: &[(String, Vec<TensionRow>)]) -> Result
                         format!("{name}, {label}")
                     },
                     points,
-                    errors: None,
+                    errors,
                     style: styles[k % styles.len()],
                     color,
                 });
