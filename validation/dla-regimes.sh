@@ -92,16 +92,8 @@ for name in ballistic $(for f in $frictions; do echo "g$f"; done); do
   # "mean d_F over M of S files: D ± E (...)": M samples had a fractal range.
   read -r m d e <<< "$(sed -E 's/mean d_F over ([0-9]+) of [0-9]+ files: ([0-9.NaN-]+) ± ([0-9.NaN-]+).*/\1 \2 \3/' <<< "$line")"
   case $name in ballistic) f=0 t=0 ;; *) f=${name#g} t=$temperature ;; esac
-  # The mass-radius d_F of each sample: the median over its records of the growth stage (at least 10
-  # clusters fitted, radii spanning a factor 4), then the mean over the samples.
-  mr=$(for dir in "${dirs[@]}"; do
-    [ -f "$dir/aggregation.csv" ] || continue
-    awk -F, 'NR > 1 && $4 >= 10 && $8 >= 4 * $7 { print $5 }' "$dir/aggregation.csv" | sort -g |
-      awk '{ v[NR] = $1 } END { if (NR > 0) print (NR % 2 ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2), NR }'
-  done | awk '{ n++; s += $1; q += $1 * $1 }
-    END { if (n == 0) { print "0,," } else if (n == 1) { printf "1,%.4f,\n", s }
-          else { m = s / n; v = (q - n * m * m) / (n - 1); if (v < 0) v = 0
-                 printf "%d,%.4f,%.4f\n", n, m, sqrt(v / n) } }')
+  # The mass-radius d_F of each sample (the median over its growth stage), then the mean over them.
+  mr=$("$root/validation/growth-stage-df.sh" "${dirs[@]}" | sed -n 's/^mean //p')
   echo "$f,$t,${#dirs[@]},$m,$d,$e,$mr" >> "$work/regimes.csv.tmp"
 done
 mv "$work/regimes.csv.tmp" "$work/regimes.csv"
