@@ -217,6 +217,17 @@ fn a_resumed_run_gives_the_same_bits_as_an_uninterrupted_one() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("law.mu"), "{e}");
+    // ... with the value it was started with and the override that continues it so.
+    let started = format!("`--set law.mu={}`", config.value_of("law.mu"));
+    assert!(e.contains(&started) && e.contains("0.3 now"), "{e}");
+    let other = small_config(&["statics.relaxation_masses=uniform"]);
+    let e = run_sample(&other, 0, parts.path(), &resume)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`--set statics.relaxation_masses=physical`"),
+        "{e}"
+    );
 }
 
 /// `fractal` on the aggregates of an ensemble run with `aggregate_only`: one row per file, the fits

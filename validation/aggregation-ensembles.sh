@@ -16,21 +16,26 @@
 # ensembles are complete:
 #   WORK/table2-SETTING.md       Table 2 of both ensembles (`cohpack table2`, Eq. 3 and Eq. 1 fits)
 #   WORK/strength-SETTING.{csv,svg,png}  P_T* against P_c*, mean ± standard error (`tension-figure --ensemble`)
+#   WORK/structure-SETTING.csv   the mean Phi and z of both ensembles at every P* (their analysis/structure.csv),
+#   WORK/structure-SETTING-{phi,z}.{svg,png}  drawn against P*
 #   WORK/df-SETTING.txt          the clusters' mass-radius d_F per sample and the mean
 #                                (validation/growth-stage-df.sh)
+# COHPACK_SET="KEY=VALUE ..." passes each pair to every run as --set KEY=VALUE: an ensemble that joins
+# one made by an older build takes that build's stored keys (`resume` refuses a differing one).
 set -euo pipefail
 work=${1:?usage: aggregation-ensembles.sh WORK [JOBS] [JOB...]}
 jobs=${2:-$(nproc)}
 shift $(($# >= 2 ? 2 : 1))
 root=$(cd "$(dirname "$0")/.." && pwd)
 bin=${COHPACK:-$root/target/release/cohpack}
-export work bin root
+export work bin root COHPACK_SET
 
 sample() { # KIND SETTING K
-  local kind=$1 s=$2 k=$3 config=$root/configs/paper-fig3-$2.toml keys=()
+  local kind=$1 s=$2 k=$3 config=$root/configs/paper-fig3-$2.toml keys=() pair
+  for pair in ${COHPACK_SET:-}; do keys+=(--set "$pair"); done
   case $kind in
     dla) config=$root/configs/dla-$s.toml ;;
-    records) keys=(--aggregate-only --set aggregation.checkpoint_interval=10) ;;
+    records) keys+=(--aggregate-only --set aggregation.checkpoint_interval=10) ;;
   esac
   local dir=$work/$kind-$s/sample-$k tension=$work/tension/$kind-$s/sample-$k
   echo "$kind $s $k: start $(date -u +%FT%TZ)"
@@ -69,6 +74,16 @@ for s in rr norr; do
     --label "$s, ballistic, 5 x 1400" --label "$s, Langevin bath, 5 x 1400" --out "$work/table2-$s.md"
   "$bin" tension-figure --ensemble "$work/tension/ballistic-$s" "$work/tension/dla-$s" \
     --label "ballistic, mu_R/a = $mu" --label "Langevin bath, mu_R/a = $mu" --out "$work/strength-$s"
+  for kind in ballistic dla; do
+    awk -F, -v kind="$kind" 'NR == 1 { for (i = 1; i <= NF; i++) c[$i] = i; next }
+      { print kind "," $c["stage"] "," $c["p_star"] "," $c["solid_fraction"] "," $c["solid_fraction_err"] \
+          "," $c["z"] "," $c["z_err"] "," $c["samples"] }' "$work/$kind-$s/analysis/structure.csv"
+  done | { echo aggregation,stage,p_star,solid_fraction,solid_fraction_err,z,z_err,samples; cat; } \
+    > "$work/structure-$s.csv"
+  "$bin" plot "$work/structure-$s.csv" --x p_star --y solid_fraction --series aggregation \
+    --title "$s: solid fraction against P*" --out "$work/structure-$s-phi"
+  "$bin" plot "$work/structure-$s.csv" --x p_star --y z --series aggregation \
+    --title "$s: contacts per disk against P*" --out "$work/structure-$s-z"
   for kind in records dla; do
     echo "$kind"
     "$root/validation/growth-stage-df.sh" "$work/$kind-$s"/sample-{0,1,2,3,4}

@@ -675,17 +675,27 @@ fn check_resumable(
         comparable.aggregation.largest_cluster_fraction =
             stored.aggregation.largest_cluster_fraction;
     }
-    let mismatch = |key: String| RunError::ConfigMismatch {
+    let mismatch = |key: String, hint: String| RunError::ConfigMismatch {
         dir: dir.display().to_string(),
         key,
+        hint,
+    };
+    let changed = |key: String| {
+        let hint = format!(
+            ": {} when started, {} now; `--set {}` continues it as started",
+            stored.value_of(&key),
+            config.value_of(&key),
+            stored.override_of(&key)
+        );
+        mismatch(key, hint)
     };
     if let Some(key) = stored.differing_keys(&comparable, &[]).into_iter().next() {
-        return Err(mismatch(key));
+        return Err(changed(key));
     }
     if cp.plan.is_some() {
         // A run with its own plan (unloading from a saved state) resumes with its config unchanged.
         return match stored.differing_keys(config, &[]).into_iter().next() {
-            Some(key) => Err(mismatch(key)),
+            Some(key) => Err(changed(key)),
             None => Ok(()),
         };
     }
@@ -706,9 +716,10 @@ fn check_resumable(
         } else {
             "protocol.unload_to"
         };
-        return Err(mismatch(format!(
-            "{key}: the states already done are not the start of the new plan"
-        )));
+        return Err(mismatch(
+            key.to_string(),
+            ": the states already done are not the start of the new plan".into(),
+        ));
     }
     Ok(())
 }

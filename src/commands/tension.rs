@@ -258,11 +258,18 @@ pub fn read_ensemble_tension(dir: &Path) -> Result<Vec<Vec<TensionRow>>, RunErro
 /// The quantities of `tension.csv` after `p_c`, in its order: the values averaged by [`mean_tension`].
 pub const TENSION_QUANTITIES: &[&str] = TENSION_COLUMNS.split_at(1).1;
 
+/// The position of the column `name` in [`TENSION_QUANTITIES`].
+fn quantity(name: &str) -> usize {
+    TENSION_QUANTITIES
+        .iter()
+        .position(|q| *q == name)
+        .expect("a tension.csv column")
+}
+
 /// The strengths of an ensemble at each consolidation pressure: per quantity of
 /// [`TENSION_QUANTITIES`], the mean, spread and count over the samples that have it at that `P_c*` (a
 /// method not run or failed counts in no mean). One sample gives its own values, with NaN errors.
 pub fn mean_tension(samples: &[Vec<TensionRow>]) -> Vec<AveragedPoint> {
-    let missing = |x: Option<f64>| x.unwrap_or(f64::NAN);
     let curves: Vec<Vec<CurvePoint>> = samples
         .iter()
         .map(|rows| {
@@ -270,16 +277,7 @@ pub fn mean_tension(samples: &[Vec<TensionRow>]) -> Vec<AveragedPoint> {
                 .map(|r| CurvePoint {
                     stage: "tension".to_string(),
                     p_star: r.p_c,
-                    values: vec![
-                        r.solid_fraction,
-                        r.z,
-                        missing(r.pt_stepwise_dynamic),
-                        missing(r.pt_stepwise_static),
-                        missing(r.pt_smooth),
-                        missing(r.pt_lp),
-                        r.rumpf,
-                        missing(r.peak_strain),
-                    ],
+                    values: r.quantities().to_vec(),
                 })
                 .collect()
         })
@@ -441,6 +439,21 @@ fn cell(x: Option<f64>) -> String {
 }
 
 impl TensionRow {
+    /// The values of [`TENSION_QUANTITIES`], in their order (NaN: not computed).
+    pub fn quantities(&self) -> [f64; TENSION_QUANTITIES.len()] {
+        let missing = |x: Option<f64>| x.unwrap_or(f64::NAN);
+        [
+            self.solid_fraction,
+            self.z,
+            missing(self.pt_stepwise_dynamic),
+            missing(self.pt_stepwise_static),
+            missing(self.pt_smooth),
+            missing(self.pt_lp),
+            self.rumpf,
+            missing(self.peak_strain),
+        ]
+    }
+
     fn cells(&self) -> Vec<String> {
         vec![
             format!("{:.6}", self.p_c),
@@ -907,13 +920,12 @@ pub fn strength_figure(
     groups: &[(String, Vec<AveragedPoint>)],
 ) -> Result<(), RunError> {
     use crate::io::figures::{Curve, Plot, Style};
-    // Each method's index into TENSION_QUANTITIES.
-    let methods: [(&str, usize); 5] = [
-        ("stepwise dynamic", 2),
-        ("stepwise static", 3),
-        ("smooth", 4),
-        ("limit LP", 5),
-        ("Rumpf", 6),
+    let methods = [
+        ("stepwise dynamic", quantity("pt_stepwise_dynamic")),
+        ("stepwise static", quantity("pt_stepwise_static")),
+        ("smooth", quantity("pt_smooth")),
+        ("limit LP", quantity("pt_lp")),
+        ("Rumpf", quantity("rumpf")),
     ];
     // One colour per method, one line style per run.
     let styles = [
@@ -988,4 +1000,38 @@ pub fn tension_command(
         tension_figure(&out.join("tension"), &labelled)?;
     }
     Ok(results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `quantities` and the columns of `tension.csv` name the same values in the same order.
+    #[test]
+    fn the_quantities_are_the_columns_after_p_c() {
+        let row = TensionRow {
+            index: 3,
+            p_c: 0.1,
+            solid_fraction: 0.6,
+            z: 3.1,
+            pt_stepwise_dynamic: None,
+            pt_stepwise_static: Some(0.07),
+            pt_smooth: Some(0.05),
+            pt_lp: Some(0.08),
+            rumpf: 0.8,
+            peak_strain: Some(0.002),
+        };
+        let cells = row.cells();
+        assert_eq!(cells.len(), TENSION_COLUMNS.len());
+        for (q, (cell, value)) in cells[1..].iter().zip(row.quantities()).enumerate() {
+            if value.is_nan() {
+                assert!(cell.is_empty(), "{}", TENSION_QUANTITIES[q]);
+            } else {
+                let written: f64 = cell.parse().unwrap();
+                assert!((written - value).abs() < 1e-6, "{}", TENSION_QUANTITIES[q]);
+            }
+        }
+        assert_eq!(row.quantities()[quantity("rumpf")], 0.8);
+        assert_eq!(row.quantities()[quantity("pt_lp")], 0.08);
+    }
 }

@@ -130,6 +130,25 @@ impl Config {
             .map_or("(unset)".into(), |v| v.to_string())
     }
 
+    /// `section.key=value` as `--set` reads it back to this config's value: a string bare where
+    /// `--set` would take it for a string anyway (`statics.relaxation_masses=uniform`), any other value as
+    /// TOML text.
+    pub fn override_of(&self, name: &str) -> String {
+        let (section, key) = name.split_once('.').unwrap_or((name, ""));
+        let value = self
+            .as_table()
+            .get(section)
+            .and_then(|v| v.as_table())
+            .and_then(|t| t.get(key))
+            .cloned();
+        let text = match value {
+            Some(toml::Value::String(s)) if parse_override_value(&s).is_none() => s,
+            Some(v) => v.to_string(),
+            None => "(unset)".into(),
+        };
+        format!("{name}={text}")
+    }
+
     fn as_table(&self) -> toml::Table {
         toml::Table::try_from(self).expect("config serialises")
     }
@@ -224,6 +243,14 @@ impl From<InvalidParameter> for ConfigError {
     }
 }
 
+/// The value of an override read as TOML (`0.5`, `true`, `"x"`); `None` where it is not TOML.
+fn parse_override_value(text: &str) -> Option<toml::Value> {
+    format!("v = {text}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+}
+
 /// Apply `section.key=value` to a TOML document; the value is read as TOML (`0.5`, `true`, `"x"`),
 /// falling back to a string.
 fn apply_override(doc: &mut toml::Table, text: &str) -> Result<(), ConfigError> {
@@ -235,10 +262,7 @@ fn apply_override(doc: &mut toml::Table, text: &str) -> Result<(), ConfigError> 
         return Err(ConfigError::Override(text.to_string()));
     }
     let value_text = value.trim();
-    let parsed: toml::Value = format!("v = {value_text}")
-        .parse::<toml::Table>()
-        .ok()
-        .and_then(|mut t| t.remove("v"))
+    let parsed = parse_override_value(value_text)
         .unwrap_or_else(|| toml::Value::String(value_text.to_string()));
     let section = doc
         .entry(keys[0].to_string())

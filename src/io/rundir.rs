@@ -79,9 +79,15 @@ pub enum RunError {
     )]
     Exists { dir: String },
     #[error(
-        "the config differs from the one {dir} was started with (key `{key}`); on resume only protocol.final_pressure and protocol.unload_to may change, and while aggregating aggregation.max_time and aggregation.largest_cluster_fraction"
+        "the config differs from the one {dir} was started with (key `{key}`{hint}); on resume only protocol.final_pressure and protocol.unload_to may change, and while aggregating aggregation.max_time and aggregation.largest_cluster_fraction"
     )]
-    ConfigMismatch { dir: String, key: String },
+    ConfigMismatch {
+        dir: String,
+        key: String,
+        /// What the stored and the given config say, and the override that continues the run as it
+        /// was started (empty where the key is not one value).
+        hint: String,
+    },
     #[error(
         "aggregation did not end: {clusters} clusters after {time:.0} T0 (aggregation.max_time); \
          the last state is kept in {checkpoint}: resume with a larger aggregation.max_time, or a lower \
