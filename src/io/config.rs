@@ -122,26 +122,24 @@ impl Config {
 
     /// The value of `section.key`, as TOML text (`(unset)` for a key it does not have).
     pub fn value_of(&self, name: &str) -> String {
+        self.value(name).map_or("(unset)".into(), |v| v.to_string())
+    }
+
+    /// The value of `section.key`, if the config has that key.
+    fn value(&self, name: &str) -> Option<toml::Value> {
         let (section, key) = name.split_once('.').unwrap_or((name, ""));
         self.as_table()
             .get(section)
             .and_then(|v| v.as_table())
             .and_then(|t| t.get(key))
-            .map_or("(unset)".into(), |v| v.to_string())
+            .cloned()
     }
 
     /// `section.key=value` as `--set` reads it back to this config's value: a string bare where
     /// `--set` would take it for a string anyway (`statics.relaxation_masses=uniform`), any other value as
     /// TOML text.
     pub fn override_of(&self, name: &str) -> String {
-        let (section, key) = name.split_once('.').unwrap_or((name, ""));
-        let value = self
-            .as_table()
-            .get(section)
-            .and_then(|v| v.as_table())
-            .and_then(|t| t.get(key))
-            .cloned();
-        let text = match value {
+        let text = match self.value(name) {
             Some(toml::Value::String(s)) if parse_override_value(&s).is_none() => s,
             Some(v) => v.to_string(),
             None => "(unset)".into(),
