@@ -84,8 +84,8 @@ pub enum RunError {
     ConfigMismatch {
         dir: String,
         key: String,
-        /// What the stored and the given config say, and the override that continues the run as it
-        /// was started (empty where the key is not one value).
+        /// What the stored and the given config say and the override that continues the run as it
+        /// was started; for a changed end of the loading, why the states done do not fit the new plan.
         hint: String,
     },
     #[error(
