@@ -17,6 +17,7 @@
 #   DLA_NOISE       aggregation.bath_noise (default gaussian)
 #   DLA_CHECKPOINT  aggregation.checkpoint_interval in T0, the spacing of aggregation.csv's records
 #                   (default 10)
+#   DLA_GAS_FRACTION gas.solid_fraction, the gas's Phi_I (default: the config's)
 # Each job runs `cohpack run --aggregate-only --sample K` into WORK/g<FRICTION> (or WORK/ballistic) and
 # resumes from its checkpoint when run again, so an interrupted map continues where it stopped; a
 # finished job returns at once. Each friction's aggregates are then measured together:
@@ -40,7 +41,8 @@ temperature=${DLA_TEMPERATURE:-0.5}
 fraction=${DLA_FRACTION:-0.9}
 noise=${DLA_NOISE:-gaussian}
 checkpoint=${DLA_CHECKPOINT:-10}
-export work bin config n samples temperature fraction noise checkpoint
+gas_fraction=${DLA_GAS_FRACTION:-}
+export work bin config n samples temperature fraction noise checkpoint gas_fraction
 
 # The run directory of sample K of a run into OUT (a single sample is written into OUT itself).
 sample_dir() { if [ "$samples" -gt 1 ]; then echo "$1/sample-$2"; else echo "$1"; fi; }
@@ -51,6 +53,7 @@ aggregate() { # FRICTION K
   local keys=(--set "sample.n=$n" --set "sample.samples=$samples"
     --set "aggregation.largest_cluster_fraction=$fraction"
     --set "aggregation.checkpoint_interval=$checkpoint")
+  [ -z "$gas_fraction" ] || keys+=(--set "gas.solid_fraction=$gas_fraction")
   if [ "$f" = ballistic ]; then
     name=ballistic
   else
