@@ -230,6 +230,30 @@ fn a_resumed_run_gives_the_same_bits_as_an_uninterrupted_one() {
     );
 }
 
+/// A run directory another process is writing is refused, and nothing is written into it; once the
+/// other run lets go, the run goes on there.
+#[test]
+fn a_run_directory_in_use_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let other_run = std::fs::File::create(dir.path().join(".lock")).unwrap();
+    other_run.try_lock().unwrap();
+    let config = small_config(&[]);
+    let only = RunOptions {
+        resume: false,
+        progress: false,
+        aggregate_only: true,
+    };
+    let e = run_sample(&config, 0, dir.path(), &only)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("in use by another cohpack process"), "{e}");
+    assert!(!dir.path().join("checkpoint.json").exists());
+    assert!(!dir.path().join("config.toml").exists());
+    drop(other_run);
+    run_sample(&config, 0, dir.path(), &only).unwrap();
+    assert!(dir.path().join("aggregated.json").exists());
+}
+
 /// `fractal` on the aggregates of an ensemble run with `aggregate_only`: one row per file, the fits
 /// those of `analyze`'s rule, the mean over the files that have one, the tables and the figure written.
 #[test]

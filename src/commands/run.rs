@@ -10,8 +10,8 @@ use crate::dynamics::DynamicEquilibrator;
 use crate::equilibrium::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
 use crate::io::config::{Config, ConfigError, Solver};
 use crate::io::rundir::{
-    create_dir, read_checkpoint, sample_dir, write_aggregation, write_checkpoint, write_states,
-    Checkpoint, ClusterRecord, Phase, RunError, StateRow,
+    create_dir, lock_run_dir, read_checkpoint, sample_dir, write_aggregation, write_checkpoint,
+    write_states, Checkpoint, ClusterRecord, Phase, RunError, StateRow,
 };
 use crate::io::snapshot::{self, SnapshotData};
 use crate::model::{LawParams, Load, Packing};
@@ -300,6 +300,8 @@ fn run_sample_prefixed(
     } else {
         Some(initial_gas(config, k)?)
     };
+    create_dir(dir)?;
+    let _held = lock_run_dir(dir)?;
     create_dir(&dir.join("states"))?;
     let mut log = ConsoleMonitor::new(options.progress, config.sample.n);
     log.prefix = prefix;

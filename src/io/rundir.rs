@@ -79,6 +79,10 @@ pub enum RunError {
     )]
     Exists { dir: String },
     #[error(
+        "{dir} is in use by another cohpack process (it holds {dir}/.lock): wait for that run to end, or choose another --out"
+    )]
+    Busy { dir: String },
+    #[error(
         "the config differs from the one {dir} was started with (key `{key}`{hint}); on resume only protocol.final_pressure and protocol.unload_to may change, and while aggregating aggregation.max_time and aggregation.largest_cluster_fraction"
     )]
     ConfigMismatch {
@@ -248,6 +252,29 @@ impl Checkpoint {
 /// The directory of sample `k` in an ensemble directory: `out/sample-K`.
 pub fn sample_dir(out: &Path, k: usize) -> PathBuf {
     out.join(format!("sample-{k}"))
+}
+
+/// Hold the run directory `dir` for this process: an exclusive advisory lock on `dir/.lock`, released
+/// when the returned file is dropped or the process ends, however it ends. A second run into the same
+/// directory (which would write the same checkpoint and tables under the first one) is refused with
+/// [`RunError::Busy`]. On a file system without locks the run goes on unguarded.
+pub(crate) fn lock_run_dir(dir: &Path) -> Result<std::fs::File, RunError> {
+    let path = dir.join(".lock");
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| RunError::Input {
+            path: path.display().to_string(),
+            message: format!("cannot open the run directory's lock: {e}"),
+        })?;
+    match file.try_lock() {
+        Err(std::fs::TryLockError::WouldBlock) => Err(RunError::Busy {
+            dir: dir.display().to_string(),
+        }),
+        Ok(()) | Err(std::fs::TryLockError::Error(_)) => Ok(file),
+    }
 }
 
 pub(crate) fn create_dir(path: &Path) -> Result<(), RunError> {
