@@ -13,6 +13,9 @@
 # run to FILE (run,time,mean_mass,d_f,d_f_err), for `cohpack plot FILE --x mean_mass --y d_f --series run`.
 set -euo pipefail
 masses=${DF_MASSES:-5 10 20 40}
+for dir in "$@"; do
+  case $dir in *[[:space:],]*) echo "df-at-equal-size.sh: $dir: a run path without spaces or commas expected" >&2; exit 2 ;; esac
+done
 if [ -n "${DF_CSV:-}" ]; then
   { echo run,time,mean_mass,d_f,d_f_err
     for dir in "$@"; do
