@@ -16,26 +16,21 @@ masses=${DF_MASSES:-5 10 20 40}
 for dir in "$@"; do
   case $dir in *[[:space:],]*) echo "df-at-equal-size.sh: $dir: a run path without spaces or commas expected" >&2; exit 2 ;; esac
 done
-if [ -n "${DF_CSV:-}" ]; then
-  { echo run,time,mean_mass,d_f,d_f_err
-    for dir in "$@"; do
-      [ -f "$dir/aggregation.csv" ] || continue
-      n=$(sed -n 's/^n = \([0-9]*\)$/\1/p' "$dir/config.toml" | head -n 1)
-      awk -F, -v n="$n" -v dir="$dir" 'NR > 1 && $4 >= 10 && $5 != "" {
-        printf "%s,%s,%.4f,%s,%s\n", dir, $1, n / $2, $5, $6 }' "$dir/aggregation.csv"
-    done; } > "$DF_CSV.tmp"
-  mv "$DF_CSV.tmp" "$DF_CSV"
-fi
-records=$(for dir in "$@"; do
+# Every record with at least 10 clusters fitted, as RUN,TIME,MEAN_MASS,D_F,D_F_ERR.
+all=$(for dir in "$@"; do
   [ -f "$dir/aggregation.csv" ] || continue
   n=$(sed -n 's/^n = \([0-9]*\)$/\1/p' "$dir/config.toml" | head -n 1)
-  awk -F, -v n="$n" -v masses="$masses" -v dir="$dir" '
-    BEGIN { k = split(masses, m, " ") }
-    NR > 1 && $4 >= 10 && $5 != "" {
-      for (i = 1; i <= k; i++)
-        if (!(i in seen) && n / $2 >= m[i]) { seen[i] = 1; print dir, m[i], $1, $5 }
-    }' "$dir/aggregation.csv"
+  awk -F, -v n="$n" -v dir="$dir" 'NR > 1 && $4 >= 10 && $5 != "" {
+    printf "%s,%s,%.4f,%s,%s\n", dir, $1, n / $2, $5, $6 }' "$dir/aggregation.csv"
 done)
+if [ -n "${DF_CSV:-}" ]; then
+  { echo run,time,mean_mass,d_f,d_f_err; [ -z "$all" ] || echo "$all"; } > "$DF_CSV.tmp"
+  mv "$DF_CSV.tmp" "$DF_CSV"
+fi
+[ -n "$all" ] || exit 0
+# The first record of each run at each mass.
+records=$(echo "$all" | awk -F, -v masses="$masses" 'BEGIN { k = split(masses, m, " ") }
+  { for (i = 1; i <= k; i++) if (!(($1, i) in seen) && $3 >= m[i]) { seen[$1, i] = 1; print $1, m[i], $2, $4 } }')
 [ -n "$records" ] || exit 0
 echo "$records"
 echo "$records" | awk '{ c[$2]++; s[$2] += $4; q[$2] += $4 * $4 }
