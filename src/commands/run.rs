@@ -300,9 +300,8 @@ fn run_sample_prefixed(
     } else {
         Some(initial_gas(config, k)?)
     };
-    create_dir(dir)?;
-    let _held = lock_run_dir(dir)?;
     create_dir(&dir.join("states"))?;
+    let _held = lock_run_dir(dir)?;
     let mut log = ConsoleMonitor::new(options.progress, config.sample.n);
     log.prefix = prefix;
     let checkpoint = match fresh_gas {
