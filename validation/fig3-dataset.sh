@@ -24,13 +24,19 @@
 # less aggregation at N = 1400, Phi(0.01) moved by -0.0003 +- 0.0008 (rr) and +0.0010 +- 0.0015 (norr), paired
 # over 5 samples each; the default is MODEL.md's one cluster.
 # FIG3_PARTS="N:SAMPLES ..." replaces the parts (default "1400:5 5600:4 10976:1"), for a quick try of the chain.
+# COHPACK=BINARY runs that binary instead of building target/release/cohpack (a long data set keeps its build
+# while the tree changes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:?usage: validation/fig3-dataset.sh WORK_DIR [RUN_OPTIONS...]}
 shift
 mkdir -p "$work/logs"
-cargo build --release --quiet
-bin=target/release/cohpack
+if [ -n "${COHPACK:-}" ]; then
+  bin=$COHPACK
+else
+  cargo build --release --quiet
+  bin=target/release/cohpack
+fi
 timing="$work/timing.csv"
 [ -f "$timing" ] || echo "step,wall_s" >"$timing"
 start=$(date +%s)
