@@ -5,6 +5,8 @@ use approx::assert_relative_eq;
 use cohpack::dynamics::{DynamicEquilibrator, DynamicsParams, Integrator};
 use cohpack::equilibrium::{Equilibrator, Silent};
 use cohpack::model::law::{normal_potential, LawParams};
+use cohpack::model::neighbors::NeighborList;
+use cohpack::model::threads::with_sample_threads;
 use cohpack::model::{Cell, Grains, Load, Packing};
 use cohpack::protocol::aggregation::{aggregate_chunk, ClusterCheck};
 use cohpack::protocol::gas;
@@ -286,12 +288,14 @@ fn a_time_step_past_the_stability_limit_is_detected() {
     );
 }
 
-/// The parallel force loop (lists of at least `PARALLEL_PAIRS` pairs) gives the bits of the sequential
-/// one: a sheared, vibrating crystal of 10^4 disks with rolling resistance and adhesion, 40 steps with
-/// one thread (the sequential loop) and with two (the two-pass loop).
+/// The step loop and the force loop give the same bits on any number of threads: a vibrating crystal
+/// of 10^4 disks (four blocks of the force loop) with rolling resistance and adhesion, 60 steps under
+/// the barostat (drifting fast enough that the Verlet list is rebuilt on the way), then at an imposed strain
+/// rate and in a fixed cell, on one, two and three threads (the step loop, the rebuilds and the force
+/// loop of the set-up); and one list build and force evaluation on one and two threads.
 #[test]
-fn the_parallel_force_loop_gives_the_sequential_bits() {
-    use cohpack::model::forces::PARALLEL_PAIRS;
+fn the_loops_give_the_same_bits_on_any_number_of_threads() {
+    use cohpack::model::forces::{compute_forces, ForceState};
     let law = LawParams::paper(0.005);
     let mut base = common::triangular_crystal(100, 100, 1.0 - 1e-4);
     let mut rng = rand_pcg::Pcg64::new(7, 0);
@@ -301,29 +305,58 @@ fn the_parallel_force_loop_gives_the_sequential_bits() {
         .iter_mut()
         .zip(base.angular_velocity.iter_mut())
     {
-        *v = [rng.random_range(-0.05..0.05), rng.random_range(-0.05..0.05)];
-        *w = rng.random_range(-0.1..0.1);
+        // A common drift carries every disk a skin's width within the 60 steps.
+        *v = [
+            4.0 + rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ];
+        *w = rng.random_range(-1.0..1.0);
     }
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
+        let mut p = base.clone();
+        let mut it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
+        assert_eq!(it.threads, threads);
+        assert_eq!(it.list.partition.blocks, 4);
+        it.run(&mut p, &Load::Isotropic { pressure: 0.5 }, 0.2, 60)
             .unwrap();
-        pool.install(|| {
-            let mut p = base.clone();
-            let mut it = Integrator::new(law, DynamicsParams::default(), &mut p).unwrap();
-            assert!(it.list.pairs.len() >= PARALLEL_PAIRS);
-            it.run(&mut p, &Load::Isotropic { pressure: 0.5 }, 0.2, 40)
-                .unwrap();
-            it.store_history(&mut p);
-            (p, it.forces.virial, it.forces.contacts)
+        assert!(it.list.rebuilds >= 2, "the list was never rebuilt");
+        it.run_at_strain_rate(&mut p, 1e-3, 0.2, 10).unwrap();
+        p.strain_rate = [0.0; 2];
+        it.run(&mut p, &Load::FixedCell, 0.2, 10).unwrap();
+        it.store_history(&mut p);
+        (p, it.forces.virial, it.forces.contacts, it.forces.force)
+    };
+    let run = |threads: usize| with_sample_threads(threads, || run(threads));
+    let one = run(1);
+    assert!(one.2 > 0);
+    for threads in [2, 3] {
+        let other = run(threads);
+        assert_eq!(one.1.map(f64::to_bits), other.1.map(f64::to_bits));
+        assert_eq!(one.2, other.2);
+        assert!(one.3 == other.3, "the forces differ on {threads} threads");
+        assert!(one.0 == other.0, "the states differ on {threads} threads");
+    }
+    let evaluate = |threads: usize| {
+        with_sample_threads(threads, || {
+            let mut p = one.0.clone();
+            let mut list = NeighborList::new(0.1);
+            list.build(&mut p, &law).unwrap();
+            let mut forces = ForceState::new(p.len());
+            compute_forces(&law, &p, &mut list, 1e-3, &mut forces);
+            (
+                forces.force,
+                forces.torque,
+                forces.virial,
+                list.pairs,
+                list.shift,
+                list.tangential_force,
+            )
         })
     };
-    let (a, b) = (run(1), run(2));
-    assert!(a.2 > 0);
-    assert_eq!(a.1.map(f64::to_bits), b.1.map(f64::to_bits));
-    assert_eq!(a.2, b.2);
-    assert!(a.0 == b.0, "the states differ");
+    assert!(
+        evaluate(1) == evaluate(2),
+        "the list or the force loop differs on two threads"
+    );
 }
 
 /// Four disks at rest, far apart, in a square cell: no contact, no kinetic stress, so the cell feels only

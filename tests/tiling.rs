@@ -51,20 +51,39 @@ fn a_tiled_packing_carries_the_same_forces_and_stress() {
 
 /// Renumbering the disks (reversed: every contact's disks swap order, so `Gamma -> -Gamma` is needed;
 /// and in a pseudo-random order) leaves the force and torque on each disk and the stress as they were.
+/// Also for 12 000 disks (the gas tiled 10 x 10, four blocks of the force loop) in the spatial order
+/// against the same numbers shuffled: the blocks then hold other disks and hand most pairs' shares
+/// over to later blocks.
 #[test]
 fn a_renumbered_packing_carries_the_same_forces_and_stress() {
     let law = LawParams::paper(0.005);
-    let params = DynamicsParams::default();
     let p = aggregating_gas(&law);
     assert!(p.contacts.iter().any(|c| c.history.rolling_moment != 0.0));
     let n = p.len();
     let reversed: Vec<usize> = (0..n).rev().collect();
     let shuffled: Vec<usize> = (0..n).map(|k| (k * 47 + 11) % n).collect();
-    let a = Integrator::new(law, params, &mut p.clone()).unwrap();
-    for order in [reversed, shuffled] {
-        let q = p.permuted(&order);
+    compare_renumbered(&law, &p, &[reversed, shuffled]);
+    let big = p.tiled(10, 10).spatially_ordered();
+    let n = big.len();
+    let shuffled: Vec<usize> = (0..n).map(|k| (k * 7919 + 17) % n).collect();
+    let crossing = compare_renumbered(&law, &big, &[shuffled]);
+    assert!(crossing > 0, "no pair crosses blocks");
+}
+
+/// Compare `p`'s forces and stress with those of `p` renumbered in each order; returns the number
+/// of shares handed over between blocks in `p`'s own evaluation.
+fn compare_renumbered(
+    law: &LawParams,
+    p: &cohpack::model::Packing,
+    orders: &[Vec<usize>],
+) -> usize {
+    let params = DynamicsParams::default();
+    let a = Integrator::new(*law, params, &mut p.clone()).unwrap();
+    for order in orders {
+        let q = p.permuted(order);
         assert_eq!(q.contacts.len(), p.contacts.len());
-        let b = Integrator::new(law, params, &mut q.clone()).unwrap();
+        let b = Integrator::new(*law, params, &mut q.clone()).unwrap();
+        assert_eq!(a.list.partition, b.list.partition);
         for (k, &i) in order.iter().enumerate() {
             let (fa, fb) = (a.forces.force[i], b.forces.force[k]);
             let (ta, tb) = (a.forces.torque[i], b.forces.torque[k]);
@@ -75,11 +94,12 @@ fn a_renumbered_packing_carries_the_same_forces_and_stress() {
                 );
             }
         }
-        let (sa, sb) = (stress_tensor(&p, &a.forces), stress_tensor(&q, &b.forces));
+        let (sa, sb) = (stress_tensor(p, &a.forces), stress_tensor(&q, &b.forces));
         for k in 0..4 {
             assert!((sa[k] - sb[k]).abs() < 1e-12 * (1.0 + sa[k].abs()));
         }
     }
+    a.forces.cross.iter().map(Vec::len).sum()
 }
 
 /// The spatial order gives disks that touch near indices: in a randomly numbered packing of 1920 disks

@@ -151,7 +151,8 @@ pub struct RunOptions {
 }
 
 /// Run every sample of the config into `out` (`out` itself for one sample, `out/sample-K` for more).
-/// Several samples run in parallel (rayon, as many at a time as the pool has threads); each sample only
+/// Several samples run in parallel (rayon, as many at a time as the pool has threads, each sample on
+/// one thread: `model::threads`); each sample only
 /// depends on the config and its index `K` (RNG stream `K` of the run's seed), so its files are the
 /// same bits as when it runs alone ([`run_one_sample`], `cohpack run --sample K`). Progress lines of a
 /// sample are prefixed with `[sample K]`.
@@ -167,7 +168,11 @@ pub fn run(
     }
     (0..samples)
         .into_par_iter()
-        .map(|k| run_sample_prefixed(config, k, &sample_dir(out, k), options, sample_prefix(k)))
+        .map(|k| {
+            crate::model::threads::with_sample_threads(1, || {
+                run_sample_prefixed(config, k, &sample_dir(out, k), options, sample_prefix(k))
+            })
+        })
         .collect()
 }
 

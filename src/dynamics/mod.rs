@@ -32,7 +32,7 @@
 //! default `time_step_factor = 0.2` keeps a factor of 4 below the stability limit.
 
 use crate::equilibrium::{DynamicsError, StrainRateRecord};
-use crate::model::forces::{compute_forces_with, ForceState};
+use crate::model::forces::ForceState;
 use crate::model::law::{stiffest_frequency, LawParams};
 use crate::model::neighbors::NeighborList;
 use crate::model::params::{non_negative, positive, InvalidParameter};
@@ -123,6 +123,9 @@ pub struct Integrator {
     cell_acceleration: Option<[f64; 2]>,
     /// The cell's strain rate over the steps taken (see [`StrainRateRecord`]).
     pub strain_rate_record: StrainRateRecord,
+    /// Threads of the step loop ([`crate::model::threads::sample_threads`] by default); the results
+    /// are the same bits for any number.
+    pub threads: usize,
 }
 
 impl Integrator {
@@ -142,6 +145,7 @@ impl Integrator {
             steps: 0,
             cell_acceleration: None,
             strain_rate_record: StrainRateRecord::default(),
+            threads: crate::model::threads::sample_threads(),
         };
         it.list.build(packing, &law)?;
         crate::model::forces::compute_forces(&law, packing, &mut it.list, 0.0, &mut it.forces);
@@ -277,7 +281,8 @@ impl Integrator {
     }
 
     /// `BAROSTAT`: the Parrinello-Rahman cell; `IMPOSED`: the cell deforms at the packing's fixed
-    /// `strain_rate` (never both; neither is a fixed cell).
+    /// `strain_rate` (never both; neither is a fixed cell). The steps run in [`step_loop`], stopping
+    /// for each rebuild of the Verlet list.
     fn run_with<
         const ROLLING: bool,
         const ADHESION: bool,
@@ -290,9 +295,9 @@ impl Integrator {
         drag: f64,
         n: u64,
     ) -> Result<(), DynamicsError> {
-        let dt = self.dt;
-        let half = 0.5 * dt;
-        let cap = self.params.max_strain_rate;
+        if n == 0 {
+            return Ok(());
+        }
         // The mean disk mass is a pass over the disks: only for the barostat.
         let cell_mass = if BAROSTAT {
             self.params.cell_inertia(&p.grains)
@@ -300,92 +305,31 @@ impl Integrator {
             0.0
         };
         let cell_damping = self.params.cell_damping;
-        let cell_acceleration = |p: &Packing, forces: &ForceState| {
-            let sigma = stress_tensor(p, forces);
-            let area = p.cell.area();
-            let mut acceleration = [0.0; 2];
-            for (k, (&diag, &target)) in [sigma[0], sigma[3]].iter().zip(&target).enumerate() {
-                let l = p.cell.lengths[k];
-                acceleration[k] =
-                    (diag - target) * area / (cell_mass * l * l) - cell_damping * p.strain_rate[k];
-            }
-            acceleration
+        let controls = step_loop::Controls {
+            target,
+            drag,
+            cap: self.params.max_strain_rate,
+            cell_mass,
+            cell_damping,
         };
-        for _ in 0..n {
-            // First kick with the forces of the last evaluation.
-            kick(p, &self.forces, drag, half);
-            if BAROSTAT {
-                let acceleration = *self
-                    .cell_acceleration
-                    .get_or_insert_with(|| cell_acceleration(p, &self.forces));
-                for (k, a) in acceleration.iter().enumerate() {
-                    p.strain_rate[k] = (p.strain_rate[k] + half * a).clamp(-cap, cap);
-                    p.cell.lengths[k] *= (p.strain_rate[k] * dt).exp();
-                }
-            }
-            if IMPOSED {
-                for k in 0..2 {
-                    p.cell.lengths[k] *= (p.strain_rate[k] * dt).exp();
-                }
-            }
-            // Drift in reduced coordinates.
-            let [l0, l1] = p.cell.lengths;
-            let (inv0, inv1) = (dt / l0, dt / l1);
-            for ((s, v), (th, w)) in p
-                .position
-                .iter_mut()
-                .zip(&p.velocity)
-                .zip(p.rotation.iter_mut().zip(&p.angular_velocity))
-            {
-                s[0] += inv0 * v[0];
-                s[1] += inv1 * v[1];
-                *th += dt * w;
-            }
-            if self.list.needs_rebuild(p) {
-                self.list.rebuild(p, &self.law)?;
-            }
-            compute_forces_with::<ROLLING, ADHESION>(
-                &self.law,
-                p,
-                &mut self.list,
-                dt,
-                &mut self.forces,
-            );
-            // Second kick.
-            kick(p, &self.forces, drag, half);
-            if BAROSTAT {
-                let acceleration = cell_acceleration(p, &self.forces);
-                for (rate, a) in p.strain_rate.iter_mut().zip(&acceleration) {
-                    *rate = (*rate + half * a).clamp(-cap, cap);
-                }
-                self.cell_acceleration = Some(acceleration);
-            }
-            if BAROSTAT || IMPOSED {
-                self.strain_rate_record.add(p.strain_rate, dt);
-            }
-            p.time += dt;
-            self.steps += 1;
+        let mut left = n;
+        let mut from_forces = false;
+        while step_loop::run_steps::<ROLLING, ADHESION, BAROSTAT, IMPOSED>(
+            self,
+            p,
+            controls,
+            &mut left,
+            from_forces,
+        ) == step_loop::Stop::Rebuild
+        {
+            self.list.rebuild(p, &self.law)?;
+            from_forces = true;
         }
         Ok(())
     }
 }
 
-/// Half kick: `v += dt/2 (F/m - (D + gamma) v)`, `omega += dt/2 (T/I - gamma omega)`.
-#[inline]
-fn kick(p: &mut Packing, forces: &ForceState, drag: f64, half: f64) {
-    let [e0, e1] = p.strain_rate;
-    let (c0, c1) = (drag + e0, drag + e1);
-    let g = &p.grains;
-    for i in 0..p.velocity.len() {
-        let f = forces.force[i];
-        let v = &mut p.velocity[i];
-        v[0] += half * (f[0] * g.inv_mass[i] - c0 * v[0]);
-        v[1] += half * (f[1] * g.inv_mass[i] - c1 * v[1]);
-        let w = &mut p.angular_velocity[i];
-        *w += half * (forces.torque[i] * g.inv_inertia[i] - drag * *w);
-    }
-}
-
 pub mod bath;
 pub mod equilibrator;
+mod step_loop;
 pub use equilibrator::DynamicEquilibrator;

@@ -5,12 +5,16 @@
 //! `D l` of the deforming cell included), updates the contact history and sums the forces on the disks,
 //! the torques and the contact part of the stress, `sum F (x) l` (docs/MODEL.md section 5).
 //!
-//! Sums run in pair order, so the result depends on the configuration only. With more than one thread
-//! and a large list ([`PARALLEL_PAIRS`]) the loop runs in two passes: the pairs in parallel chunks (each
-//! pair's force and history, `pair_interaction`), then each disk gathers its pairs' forces in
-//! increasing pair order ([`super::neighbors::NeighborList::incidence`]). The virial is summed in
-//! partial sums of [`CHUNK`] consecutive pairs, added in chunk order, by both loops: the same
-//! operations in the same order, hence the same bits whatever the number of threads.
+//! The disks are cut into the blocks of a [`Partition`] (consecutive indices; runs number the disks in a
+//! spatial order, so a block is a compact patch of the cell), fixed by `N` alone. A pair belongs to the
+//! block of its first disk `i` (pairs are sorted with `i < j`, so a block's pairs are one stretch of the
+//! list). Each block sums its pairs in pair order into its own disks; a pair whose `j` lies in a later
+//! block leaves that disk's share in the block's [`Cross`] buffer for `j`'s block, which adds the buffers
+//! of the earlier blocks in block order once every block is done. The virial is summed per block in
+//! partial sums of [`CHUNK`] consecutive pairs, the blocks' sums added in block order. Blocks are
+//! independent until that hand-over, so they run on any number of threads (here, and in the dynamics'
+//! step loop, `crate::dynamics`) with the same operations in the same order: the same bits whatever
+//! the number of threads. With one block (N below `2 BLOCK_DISKS`) the loop is the plain one-pass loop.
 //!
 //! `ROLLING` and `ADHESION` are compile-time switches: a scene without rolling resistance or adhesion
 //! runs a loop with that physics compiled out.
@@ -20,11 +24,62 @@ use super::neighbors::NeighborList;
 use super::packing::Packing;
 use rayon::prelude::*;
 
-/// Lists with at least this many pairs are evaluated in parallel (when the pool has threads).
-pub const PARALLEL_PAIRS: usize = 16_384;
-
-/// Pairs per parallel work item, and per partial sum of the virial.
+/// Pairs per partial sum of the virial.
 pub const CHUNK: usize = 2048;
+
+/// Fewest disks per block: a packing is cut into more than one block from `2 BLOCK_DISKS` disks.
+pub const BLOCK_DISKS: usize = 2048;
+
+/// Most blocks.
+pub const MAX_BLOCKS: usize = 16;
+
+/// The blocks of disks the force loop and the step loop work in (module docs): `blocks` runs of
+/// `block_len` consecutive disks (the last one shorter), a power of two of them, at most [`MAX_BLOCKS`],
+/// each of at least [`BLOCK_DISKS`] disks. A function of `N` alone, never of the number of threads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Partition {
+    pub disks: usize,
+    pub blocks: usize,
+    pub block_len: usize,
+}
+
+impl Partition {
+    pub fn of(disks: usize) -> Self {
+        let most = (disks / BLOCK_DISKS).clamp(1, MAX_BLOCKS);
+        // The largest power of two not above `most`: blocks split evenly over 2, 4, 8, 16 threads.
+        let blocks = 1 << most.ilog2();
+        Partition {
+            disks,
+            blocks,
+            block_len: disks.div_ceil(blocks).max(1),
+        }
+    }
+
+    /// The disks of block `b`.
+    pub fn disks_of(&self, b: usize) -> std::ops::Range<usize> {
+        (b * self.block_len).min(self.disks)..((b + 1) * self.block_len).min(self.disks)
+    }
+
+    /// The block of disk `i`.
+    #[inline]
+    pub fn block_of(&self, i: usize) -> usize {
+        i / self.block_len
+    }
+}
+
+impl Default for Partition {
+    fn default() -> Self {
+        Partition::of(0)
+    }
+}
+
+/// A pair's share for a disk of a later block: the force and torque given to its `j`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Cross {
+    pub disk: u32,
+    pub force: [f64; 2],
+    pub torque: f64,
+}
 
 /// Forces, torques and contact virial of one evaluation.
 #[derive(Clone, Debug, Default)]
@@ -35,9 +90,12 @@ pub struct ForceState {
     pub virial: [f64; 4],
     /// Closed contacts after this evaluation.
     pub contacts: usize,
-    /// Per pair `[F_x, F_y, l_x, l_y, T_i, T_j]` (force on `j`, branch vector, torque taken from `i`
-    /// and given to `j`): the parallel loop's first pass.
-    pair_force: Vec<[f64; 6]>,
+    /// The block hand-over (module docs): `cross[b * blocks + c]` holds block `b`'s shares for the
+    /// disks of block `c > b`, in pair order.
+    pub cross: Vec<Vec<Cross>>,
+    /// Each block's virial and closed contacts.
+    pub block_virial: Vec<[f64; 4]>,
+    pub block_contacts: Vec<usize>,
 }
 
 impl ForceState {
@@ -47,9 +105,38 @@ impl ForceState {
             torque: vec![0.0; n],
             virial: [0.0; 4],
             contacts: 0,
-            pair_force: Vec::new(),
+            cross: Vec::new(),
+            block_virial: Vec::new(),
+            block_contacts: Vec::new(),
         }
     }
+
+    /// Size the buffers for `partition`'s disks and blocks (the forces themselves are set by the loop).
+    pub fn prepare(&mut self, partition: &Partition) {
+        self.force.resize(partition.disks, [0.0; 2]);
+        self.torque.resize(partition.disks, 0.0);
+        let b = partition.blocks;
+        self.cross.resize_with(b * b, Vec::new);
+        self.block_virial.resize(b, [0.0; 4]);
+        self.block_contacts.resize(b, 0);
+    }
+
+    /// The total virial and contacts from the blocks' sums, added in block order.
+    pub fn total_from_blocks(&mut self) {
+        self.virial = sum_in_order(&self.block_virial);
+        self.contacts = self.block_contacts.iter().sum();
+    }
+}
+
+/// `first + second + ...` in that order (the first term as it is: a single term keeps its bits).
+pub fn sum_in_order(terms: &[[f64; 4]]) -> [f64; 4] {
+    let mut total = terms[0];
+    for t in &terms[1..] {
+        for (a, b) in total.iter_mut().zip(t) {
+            *a += b;
+        }
+    }
+    total
 }
 
 /// Evaluate all forces for the packing's positions, advancing the contact history by the motion over
@@ -70,7 +157,7 @@ pub fn compute_forces(
 }
 
 /// What the loop reads of the packing and the law, for one evaluation.
-struct Scene<'a> {
+pub struct Scene<'a> {
     law: &'a LawParams,
     lengths: [f64; 2],
     strain_rate: [f64; 2],
@@ -81,6 +168,45 @@ struct Scene<'a> {
     velocity: &'a [[f64; 2]],
     angular_velocity: &'a [f64],
     radius: &'a [f64],
+}
+
+impl<'a> Scene<'a> {
+    /// The scene of `packing` for an increment `dt`.
+    pub fn of(law: &'a LawParams, packing: &'a Packing, dt: f64) -> Self {
+        Scene::new(
+            law,
+            [packing.cell.lengths, packing.strain_rate],
+            dt,
+            [&packing.position, &packing.velocity],
+            &packing.angular_velocity,
+            &packing.grains.radius,
+        )
+    }
+
+    /// The scene of a cell `[lengths, strain_rate]` and disks `[position, velocity]`,
+    /// `angular_velocity`, `radius`, for an increment `dt` (the step loop's view of a packing).
+    pub fn new(
+        law: &'a LawParams,
+        cell: [[f64; 2]; 2],
+        dt: f64,
+        [position, velocity]: [&'a [[f64; 2]]; 2],
+        angular_velocity: &'a [f64],
+        radius: &'a [f64],
+    ) -> Self {
+        let range = law.range();
+        Scene {
+            law,
+            lengths: cell[0],
+            strain_rate: cell[1],
+            range,
+            inv_range: if range > 0.0 { 1.0 / range } else { 0.0 },
+            dt,
+            position,
+            velocity,
+            angular_velocity,
+            radius,
+        }
+    }
 }
 
 /// The interaction of one pair (`pair`, its image `shift`, dashpot `dashpot`) with its history
@@ -179,56 +305,111 @@ pub fn compute_forces_with<const ROLLING: bool, const ADHESION: bool>(
     out: &mut ForceState,
 ) {
     super::cpu::clear_upper_vector_state();
-    let n = packing.len();
-    out.force.clear();
-    out.force.resize(n, [0.0; 2]);
-    out.torque.clear();
-    out.torque.resize(n, 0.0);
-    let scene = Scene {
-        law,
-        lengths: packing.cell.lengths,
-        strain_rate: packing.strain_rate,
-        range: if ADHESION { law.adhesion_range } else { 0.0 },
-        inv_range: if ADHESION {
-            1.0 / law.adhesion_range
+    let partition = list.partition;
+    debug_assert_eq!(partition.disks, packing.len());
+    out.prepare(&partition);
+    let scene = Scene::of(law, packing, dt);
+    let (b, len) = (partition.blocks, partition.block_len);
+    let ForceState {
+        force,
+        torque,
+        cross,
+        block_virial,
+        block_contacts,
+        ..
+    } = out;
+    {
+        let work: Vec<_> = list
+            .block_pairs()
+            .into_iter()
+            .zip(force.chunks_mut(len).zip(torque.chunks_mut(len)))
+            .zip(cross.chunks_mut(b))
+            .zip(block_virial.iter_mut().zip(block_contacts.iter_mut()))
+            .enumerate()
+            .collect();
+        type Work<'a, 'b> = (
+            usize,
+            (
+                (
+                    (BlockPairs<'a>, (&'b mut [[f64; 2]], &'b mut [f64])),
+                    &'b mut [Vec<Cross>],
+                ),
+                (&'b mut [f64; 4], &'b mut usize),
+            ),
+        );
+        let block = |(k, (((pairs, (f, t)), c), (v, n))): Work| {
+            let first = partition.disks_of(k).start;
+            (*v, *n) = block_forces::<ROLLING, ADHESION>(&scene, &partition, pairs, first, f, t, c);
+        };
+        let parallel = b > 1 && super::threads::sample_threads() > 1;
+        if parallel {
+            work.into_par_iter().for_each(block);
         } else {
-            0.0
-        },
-        dt,
-        position: &packing.position,
-        velocity: &packing.velocity,
-        angular_velocity: &packing.angular_velocity,
-        radius: &packing.grains.radius,
-    };
-    if list.pairs.len() >= PARALLEL_PAIRS && rayon::current_num_threads() > 1 {
-        parallel_loop::<ROLLING, ADHESION>(&scene, list, out);
-    } else {
-        sequential_loop::<ROLLING, ADHESION>(&scene, list, out);
+            work.into_iter().for_each(block);
+        }
     }
+    if b > 1 {
+        let cross = &*cross;
+        let gather = |(k, (f, t)): (usize, (&mut [[f64; 2]], &mut [f64]))| {
+            gather_cross(&partition, k, cross, f, t)
+        };
+        let blocks: Vec<_> = force
+            .chunks_mut(len)
+            .zip(torque.chunks_mut(len))
+            .enumerate()
+            .collect();
+        if super::threads::sample_threads() > 1 {
+            blocks.into_par_iter().for_each(gather);
+        } else {
+            blocks.into_iter().for_each(gather);
+        }
+    }
+    out.total_from_blocks();
 }
 
-/// One pass: each pair's force added to its disks as it comes.
-fn sequential_loop<const ROLLING: bool, const ADHESION: bool>(
+/// One block's pairs with their contact history: the stretch of the neighbour list the block owns.
+pub struct BlockPairs<'a> {
+    pub pairs: &'a [[u32; 2]],
+    pub shift: &'a [[f64; 2]],
+    pub dashpot: &'a [f64],
+    pub in_contact: &'a mut [bool],
+    pub tangential_force: &'a mut [f64],
+    /// Empty without rolling resistance.
+    pub rolling_moment: &'a mut [f64],
+}
+
+/// One block's pairs in one pass (module docs): the forces and torques of the block's own disks
+/// (`force`, `torque`, the disks from `first` on, set here from zero), the shares for disks of later
+/// blocks pushed to `cross[c]` (`c` their block; cleared here), the history advanced. Returns the
+/// block's virial (partial sums of [`CHUNK`] pairs added in order) and closed contacts.
+#[allow(clippy::too_many_arguments)]
+pub fn block_forces<const ROLLING: bool, const ADHESION: bool>(
     scene: &Scene,
-    list: &mut NeighborList,
-    out: &mut ForceState,
-) {
-    let NeighborList {
+    partition: &Partition,
+    block: BlockPairs,
+    first: usize,
+    force: &mut [[f64; 2]],
+    torque: &mut [f64],
+    cross: &mut [Vec<Cross>],
+) -> ([f64; 4], usize) {
+    force.fill([0.0; 2]);
+    torque.fill(0.0);
+    cross.iter_mut().for_each(Vec::clear);
+    let BlockPairs {
         pairs,
         shift,
         dashpot,
         in_contact,
         tangential_force,
         rolling_moment,
-        ..
-    } = list;
+    } = block;
+    let own = force.len();
     let mut unused = 0.0;
     let mut virial = [0.0f64; 4];
     let mut partial = [0.0f64; 4];
     let mut contacts = 0usize;
-    // The virial in partial sums of CHUNK pairs, added in order: the parallel loop's sums.
-    for first in (0..pairs.len()).step_by(CHUNK) {
-        for k in first..(first + CHUNK).min(pairs.len()) {
+    for start in (0..pairs.len()).step_by(CHUNK) {
+        for k in start..(start + CHUNK).min(pairs.len()) {
             let rolling = if ROLLING {
                 &mut rolling_moment[k]
             } else {
@@ -246,16 +427,29 @@ fn sequential_loop<const ROLLING: bool, const ADHESION: bool>(
                 continue;
             };
             let [i, j] = pairs[k];
-            let (i, j) = (i as usize, j as usize);
+            let i = i as usize - first;
+            let local_j = (j as usize).wrapping_sub(first);
             contacts += usize::from(contact);
-            if contact {
-                out.torque[i] -= ti;
-                out.torque[j] += tj;
+            if local_j < own {
+                if contact {
+                    torque[i] -= ti;
+                    torque[local_j] += tj;
+                }
+                force[local_j][0] += fx;
+                force[local_j][1] += fy;
+            } else {
+                if contact {
+                    torque[i] -= ti;
+                }
+                // Adding +0.0 changes no sum that starts at +0.0: an open pair's torque share is 0.
+                cross[partition.block_of(j as usize)].push(Cross {
+                    disk: j,
+                    force: [fx, fy],
+                    torque: if contact { tj } else { 0.0 },
+                });
             }
-            out.force[j][0] += fx;
-            out.force[j][1] += fy;
-            out.force[i][0] -= fx;
-            out.force[i][1] -= fy;
+            force[i][0] -= fx;
+            force[i][1] -= fy;
             partial[0] += fx * lx;
             partial[1] += fx * ly;
             partial[2] += fy * lx;
@@ -263,8 +457,27 @@ fn sequential_loop<const ROLLING: bool, const ADHESION: bool>(
         }
         add_partial(&mut virial, &mut partial);
     }
-    out.virial = virial;
-    out.contacts = contacts;
+    (virial, contacts)
+}
+
+/// Add to block `b`'s disks (`force`, `torque`) the shares the earlier blocks left for them, block
+/// after block, each in pair order (`cross` as in [`ForceState::cross`]).
+pub fn gather_cross(
+    partition: &Partition,
+    b: usize,
+    cross: &[Vec<Cross>],
+    force: &mut [[f64; 2]],
+    torque: &mut [f64],
+) {
+    let first = partition.disks_of(b).start;
+    for source in 0..b {
+        for c in &cross[source * partition.blocks + b] {
+            let d = c.disk as usize - first;
+            force[d][0] += c.force[0];
+            force[d][1] += c.force[1];
+            torque[d] += c.torque;
+        }
+    }
 }
 
 /// `total += partial`, then `partial = 0`.
@@ -274,110 +487,4 @@ fn add_partial(total: &mut [f64; 4], partial: &mut [f64; 4]) {
         *t += *p;
         *p = 0.0;
     }
-}
-
-/// Two passes (module docs): the pairs in parallel chunks, then the disks gather in pair order.
-fn parallel_loop<const ROLLING: bool, const ADHESION: bool>(
-    scene: &Scene,
-    list: &mut NeighborList,
-    out: &mut ForceState,
-) {
-    let NeighborList {
-        pairs,
-        shift,
-        dashpot,
-        in_contact,
-        tangential_force,
-        rolling_moment,
-        incidence_start,
-        incidence,
-        ..
-    } = list;
-    let (pairs, shift, dashpot) = (&*pairs, &*shift, &*dashpot);
-    let pair_force = &mut out.pair_force;
-    // Every slot is written by pass 1: no clearing pass over the buffer.
-    pair_force.resize(pairs.len(), [0.0; 6]);
-    // Pass 1: every pair (the non-interacting ones set to zero), with each chunk's contacts and
-    // partial virial.
-    let chunk = |c: usize, f: &mut [[f64; 6]], inc: &mut [bool], tf: &mut [f64], rm: &mut [f64]| {
-        let mut unused = 0.0;
-        let mut contacts = 0usize;
-        let mut partial = [0.0f64; 4];
-        for (m, slot) in f.iter_mut().enumerate() {
-            let k = c * CHUNK + m;
-            let rolling = if ROLLING { &mut rm[m] } else { &mut unused };
-            *slot = match pair_interaction::<ROLLING, ADHESION>(
-                scene,
-                pairs[k],
-                shift[k],
-                dashpot[k],
-                &mut inc[m],
-                &mut tf[m],
-                rolling,
-            ) {
-                Some((value, contact)) => {
-                    contacts += usize::from(contact);
-                    let [fx, fy, lx, ly, _, _] = value;
-                    partial[0] += fx * lx;
-                    partial[1] += fx * ly;
-                    partial[2] += fy * lx;
-                    partial[3] += fy * ly;
-                    value
-                }
-                None => [0.0; 6],
-            };
-        }
-        (contacts, partial)
-    };
-    let f = pair_force.par_chunks_mut(CHUNK);
-    let inc = in_contact.par_chunks_mut(CHUNK);
-    let tf = tangential_force.par_chunks_mut(CHUNK);
-    let chunks: Vec<(usize, [f64; 4])> = if ROLLING {
-        f.zip(inc)
-            .zip(tf)
-            .zip(rolling_moment.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(c, (((f, inc), tf), rm))| chunk(c, f, inc, tf, rm))
-            .collect()
-    } else {
-        f.zip(inc)
-            .zip(tf)
-            .enumerate()
-            .map(|(c, ((f, inc), tf))| chunk(c, f, inc, tf, &mut []))
-            .collect()
-    };
-    // Pass 2: each disk sums its pairs in increasing pair order, as the sequential loop does (a
-    // non-interacting pair adds +0.0, which changes no sum that starts at +0.0).
-    let pair_force = &*pair_force;
-    let (start, incidence) = (&*incidence_start, &*incidence);
-    out.force
-        .par_chunks_mut(CHUNK)
-        .zip(out.torque.par_chunks_mut(CHUNK))
-        .enumerate()
-        .for_each(|(c, (force, torque))| {
-            for (m, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-                let p = c * CHUNK + m;
-                for &e in &incidence[start[p] as usize..start[p + 1] as usize] {
-                    let v = &pair_force[(e >> 1) as usize];
-                    if e & 1 == 1 {
-                        f[0] += v[0];
-                        f[1] += v[1];
-                        *t += v[5];
-                    } else {
-                        f[0] -= v[0];
-                        f[1] -= v[1];
-                        *t -= v[4];
-                    }
-                }
-            }
-        });
-    // The chunks' partial virials in chunk order, as the sequential loop adds them.
-    let mut virial = [0.0f64; 4];
-    let mut contacts = 0;
-    for (count, mut partial) in chunks {
-        contacts += count;
-        add_partial(&mut virial, &mut partial);
-    }
-    out.virial = virial;
-    out.contacts = contacts;
 }

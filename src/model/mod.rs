@@ -11,6 +11,7 @@ pub mod neighbors;
 pub mod packing;
 pub mod params;
 pub mod stress;
+pub mod threads;
 
 pub use cell::Cell;
 pub use grains::Grains;

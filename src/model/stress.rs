@@ -5,21 +5,40 @@
 //! below `tol F1`, every net moment below `tol F1 a`, and every controlled stress component within
 //! `tol F1 / a` of its target (`tol = 1e-4` by default).
 
-use super::forces::ForceState;
+use super::forces::{ForceState, Partition};
 use super::packing::Packing;
 use serde::Serialize;
 
 /// The stress tensor `[xx, xy, yx, yy]` (units of `F0/a`).
 pub fn stress_tensor(packing: &Packing, forces: &ForceState) -> [f64; 4] {
-    let mut s = forces.virial;
-    for (v, m) in packing.velocity.iter().zip(&packing.grains.mass) {
+    // The kinetic part block by block, the force loop's blocks (`Partition`), the virial the first
+    // block's first term, the blocks added in order: the sums of the step loop, on any thread count.
+    let partition = Partition::of(packing.len());
+    let block = |b: usize, from: [f64; 4]| {
+        let r = partition.disks_of(b);
+        kinetic_sum(from, &packing.velocity[r.clone()], &packing.grains.mass[r])
+    };
+    let mut s = block(0, forces.virial);
+    for b in 1..partition.blocks {
+        for (a, k) in s.iter_mut().zip(block(b, [0.0; 4])) {
+            *a += k;
+        }
+    }
+    let inv_area = 1.0 / packing.cell.area();
+    s.map(|x| x * inv_area)
+}
+
+/// `from + sum m v (x) v` over the disks of velocities `velocity` and masses `mass`, in their order.
+#[inline]
+pub fn kinetic_sum(from: [f64; 4], velocity: &[[f64; 2]], mass: &[f64]) -> [f64; 4] {
+    let mut s = from;
+    for (v, m) in velocity.iter().zip(mass) {
         s[0] += m * v[0] * v[0];
         s[1] += m * v[0] * v[1];
         s[2] += m * v[1] * v[0];
         s[3] += m * v[1] * v[1];
     }
-    let inv_area = 1.0 / packing.cell.area();
-    s.map(|x| x * inv_area)
+    s
 }
 
 /// Pressure `P = (sigma_11 + sigma_22) / 2`.
