@@ -320,9 +320,11 @@ fn the_loops_give_the_same_bits_on_any_number_of_threads() {
         it.run(&mut p, &Load::Isotropic { pressure: 0.5 }, 0.2, 60)
             .unwrap();
         assert!(it.list.rebuilds >= 2, "the list was never rebuilt");
-        it.run_at_strain_rate(&mut p, 1e-3, 0.2, 10).unwrap();
+        // Runs long enough to use the threads.
+        assert!(30 * p.len() >= cohpack::dynamics::PARALLEL_DISK_STEPS);
+        it.run_at_strain_rate(&mut p, 1e-3, 0.2, 30).unwrap();
         p.strain_rate = [0.0; 2];
-        it.run(&mut p, &Load::FixedCell, 0.2, 10).unwrap();
+        it.run(&mut p, &Load::FixedCell, 0.2, 30).unwrap();
         it.store_history(&mut p);
         (p, it.forces.virial, it.forces.contacts, it.forces.force)
     };

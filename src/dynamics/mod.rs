@@ -333,3 +333,4 @@ pub mod bath;
 pub mod equilibrator;
 mod step_loop;
 pub use equilibrator::DynamicEquilibrator;
+pub use step_loop::PARALLEL_DISK_STEPS;

@@ -11,7 +11,8 @@
 //! and the cell needs no hand-over. The sums that cross blocks (virial, kinetic stress, each disk's
 //! force) are added in block order, and the blocks depend on `N` only: the same bits whatever the
 //! number of threads. When the Verlet list must be rebuilt the run of steps stops after the drift and
-//! the caller rebuilds the list (one thread), then starts the next run at the force loop.
+//! the caller rebuilds the list, then starts the next run at the force loop. A run of fewer than
+//! [`PARALLEL_DISK_STEPS`] disk-steps (a bath's few steps between two kicks) stays on one thread.
 
 use super::Integrator;
 use crate::equilibrium::StrainRateRecord;
@@ -21,6 +22,10 @@ use crate::model::stress::kinetic_sum;
 use crate::model::Packing;
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// Runs of fewer disk-steps (steps times disks) than this stay on one thread: about 1.5 ms of the gas's
+/// steps, against the 30-60 microseconds a helper thread costs to start and join.
+pub const PARALLEL_DISK_STEPS: usize = 250_000;
 
 /// Why a run of steps stopped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -69,7 +74,13 @@ pub(super) fn run_steps<
 ) -> Stop {
     let partition = it.list.partition;
     let blocks = partition.blocks;
-    let threads = it.threads.clamp(1, blocks);
+    // Helper threads cost a spawn each (30-60 microseconds measured on 2 cores): a short run stays
+    // on the calling thread.
+    let threads = if (*left as usize).saturating_mul(partition.disks) >= PARALLEL_DISK_STEPS {
+        it.threads.clamp(1, blocks)
+    } else {
+        1
+    };
     let dt = it.dt;
     it.forces.prepare(&partition);
     let start = CellState {
