@@ -57,9 +57,9 @@ pub(super) struct Controls {
 }
 
 /// Take up to `*left` steps from the packing's state (from the force loop when `from_forces`: the
-/// drift of the step is done and the list was just rebuilt), on `threads` threads. `*left` counts
-/// down the steps taken; the packing's cell, strain rate and time, the integrator's cell acceleration,
-/// step count, strain-rate record and forces are brought up to date.
+/// drift of the step is done and the list was just rebuilt), on up to `it.threads` threads (one for a
+/// short run). `*left` counts down the steps taken; the packing's cell, strain rate and time, the
+/// integrator's cell acceleration, step count, strain-rate record and forces are brought up to date.
 pub(super) fn run_steps<
     const ROLLING: bool,
     const ADHESION: bool,
