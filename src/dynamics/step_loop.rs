@@ -18,7 +18,7 @@ use super::Integrator;
 use crate::equilibrium::StrainRateRecord;
 use crate::model::cell::Cell;
 use crate::model::forces::{block_forces, gather_cross, sum_in_order, BlockPairs, Scene};
-use crate::model::stress::kinetic_sum;
+use crate::model::stress::{kinetic_sum, stress_from_blocks};
 use crate::model::Packing;
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -177,7 +177,7 @@ pub(super) fn run_steps<
                     }
                     barrier.wait();
                     // SAFETY: written before the barrier, next written after two more.
-                    let sigma = unsafe { cell_stress(kinetic.all(), &state.cell) };
+                    let sigma = unsafe { stress_from_blocks(kinetic.all(), &state.cell) };
                     state.acceleration = cell_acceleration(&controls, &state, sigma);
                     known_acceleration = true;
                     kicked = true;
@@ -288,7 +288,7 @@ pub(super) fn run_steps<
             if BAROSTAT {
                 barrier.wait();
                 // SAFETY: written before the barrier, next written after two more.
-                let sigma = unsafe { cell_stress(kinetic.all(), &state.cell) };
+                let sigma = unsafe { stress_from_blocks(kinetic.all(), &state.cell) };
                 state.acceleration = cell_acceleration(&controls, &state, sigma);
                 for (rate, a) in state.strain_rate.iter_mut().zip(&state.acceleration) {
                     *rate = (*rate + half * a).clamp(-controls.cap, controls.cap);
@@ -436,12 +436,6 @@ impl Drop for PoisonOnPanic<'_> {
             self.0.poisoned.store(true, Ordering::Relaxed);
         }
     }
-}
-
-/// The stress `sigma` of the cell from the blocks' sums `sum F (x) l + sum m v (x) v` (block order).
-fn cell_stress(blocks: &[[f64; 4]], cell: &Cell) -> [f64; 4] {
-    let inv_area = 1.0 / cell.area();
-    sum_in_order(blocks).map(|x| x * inv_area)
 }
 
 /// The cell's equation: `d eps_k / dt = (sigma_kk - sigma_ext) A / (M_c L_k^2) - eta_c eps_k`.

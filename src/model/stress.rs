@@ -5,27 +5,30 @@
 //! below `tol F1`, every net moment below `tol F1 a`, and every controlled stress component within
 //! `tol F1 / a` of its target (`tol = 1e-4` by default).
 
-use super::forces::{ForceState, Partition};
+use super::cell::Cell;
+use super::forces::{sum_in_order, ForceState, Partition, MAX_BLOCKS};
 use super::packing::Packing;
 use serde::Serialize;
 
 /// The stress tensor `[xx, xy, yx, yy]` (units of `F0/a`).
 pub fn stress_tensor(packing: &Packing, forces: &ForceState) -> [f64; 4] {
     // The kinetic part block by block, the force loop's blocks (`Partition`), the virial the first
-    // block's first term, the blocks added in order: the sums of the step loop, on any thread count.
+    // block's first term: the sums of the step loop, on any thread count.
     let partition = Partition::of(packing.len());
-    let block = |b: usize, from: [f64; 4]| {
+    let mut sums = [[0.0; 4]; MAX_BLOCKS];
+    for (b, sum) in sums.iter_mut().enumerate().take(partition.blocks) {
         let r = partition.disks_of(b);
-        kinetic_sum(from, &packing.velocity[r.clone()], &packing.grains.mass[r])
-    };
-    let mut s = block(0, forces.virial);
-    for b in 1..partition.blocks {
-        for (a, k) in s.iter_mut().zip(block(b, [0.0; 4])) {
-            *a += k;
-        }
+        let from = if b == 0 { forces.virial } else { [0.0; 4] };
+        *sum = kinetic_sum(from, &packing.velocity[r.clone()], &packing.grains.mass[r]);
     }
-    let inv_area = 1.0 / packing.cell.area();
-    s.map(|x| x * inv_area)
+    stress_from_blocks(&sums[..partition.blocks], &packing.cell)
+}
+
+/// The stress from the blocks' sums `sum F (x) l + sum m v (x) v` (as [`stress_tensor`] makes them),
+/// added in block order, over the cell's area.
+pub fn stress_from_blocks(blocks: &[[f64; 4]], cell: &Cell) -> [f64; 4] {
+    let inv_area = 1.0 / cell.area();
+    sum_in_order(blocks).map(|x| x * inv_area)
 }
 
 /// `from + sum m v (x) v` over the disks of velocities `velocity` and masses `mass`, in their order.
