@@ -114,9 +114,8 @@ impl NeighborList {
         self.in_contact.iter().filter(|c| **c).count()
     }
 
-    /// Where each block's pairs start (the pairs are sorted by `i`).
-    fn find_block_starts(&mut self, n: usize) {
-        self.partition = Partition::of(n);
+    /// Where each block of [`NeighborList::partition`] has its pairs start (the pairs are sorted by `i`).
+    fn find_block_starts(&mut self) {
         self.block_start.clear();
         for b in 0..self.partition.blocks {
             let first = self.partition.disks_of(b).start as u32;
@@ -218,7 +217,8 @@ impl NeighborList {
         }
         let extra = range + self.skin;
         let bins = Bins::new(&cell, &packing.position, &grains.radius, extra);
-        let partition = Partition::of(packing.len());
+        self.partition = Partition::of(packing.len());
+        let partition = self.partition;
         let rolling = self.rolling;
         // Each block's pairs with their carried history; the blocks' pairs follow each other in the
         // sorted order, so the list is the same whether they are found one after the other or at once.
@@ -275,7 +275,7 @@ impl NeighborList {
         self.reference_position.extend_from_slice(&packing.position);
         self.reference_lengths = cell.lengths;
         self.largest_cutoff = 2.0 * radius_max + range;
-        self.find_block_starts(packing.len());
+        self.find_block_starts();
         self.rebuilds += 1;
         Ok(())
     }
