@@ -403,6 +403,15 @@ pub fn block_forces<const ROLLING: bool, const ADHESION: bool>(
         tangential_force,
         rolling_moment,
     } = block;
+    // The same length for every per-pair slice lets the loop index them unchecked.
+    let n = pairs.len();
+    let (shift, dashpot) = (&shift[..n], &dashpot[..n]);
+    let (in_contact, tangential_force) = (&mut in_contact[..n], &mut tangential_force[..n]);
+    let rolling_moment = if ROLLING {
+        &mut rolling_moment[..n]
+    } else {
+        rolling_moment
+    };
     let own = force.len();
     let mut unused = 0.0;
     let mut virial = [0.0f64; 4];
