@@ -17,7 +17,9 @@
 //! (the set-up, the neighbour list included, is not timed).
 //!
 //! Run: `cargo bench --bench threads` (`COHPACK_THREADS_MAX_N=22400` skips the largest size;
-//! `COHPACK_THREADS_ROUNDS` sets the rounds, default 15). Prints a markdown table.
+//! `COHPACK_THREADS_ROUNDS` sets the rounds, default 15; `COHPACK_THREADS_TILES="4x2"` replaces the
+//! tilings, default `"2x2 4x4 8x8"`: 4x2 gives N = 11200, the size of the data set's largest sample).
+//! Prints a markdown table.
 
 mod common;
 
@@ -99,13 +101,16 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(15);
+    let tiles = tilings(
+        &std::env::var("COHPACK_THREADS_TILES").unwrap_or_else(|_| "2x2 4x4 8x8".to_string()),
+    );
     let law = LawParams::paper(0.005);
     println!(
         "| cost | N | 1 thread, fastest (median) | 2 threads, fastest (median) | speed-up, fastest | speed-up, median of rounds |"
     );
     println!("|---|---|---|---|---|---|");
-    for tiles in [2, 4, 8] {
-        let packing = base.tiled(tiles, tiles).spatially_ordered();
+    for (tx, ty) in tiles {
+        let packing = base.tiled(tx, ty).spatially_ordered();
         let n = packing.len();
         if n > max_n {
             continue;
@@ -155,6 +160,23 @@ fn main() {
             );
         }
     }
+}
+
+/// `"AxB CxD ..."`: the tilings of the stored state, `A` copies along x and `B` along y each.
+fn tilings(list: &str) -> Vec<(usize, usize)> {
+    list.split_whitespace()
+        .map(|t| {
+            let parse =
+                |s: Option<&str>| s.and_then(|s| s.parse::<usize>().ok()).filter(|&k| k > 0);
+            let mut counts = t.split('x');
+            match (parse(counts.next()), parse(counts.next()), counts.next()) {
+                (Some(a), Some(b), None) => (a, b),
+                _ => panic!(
+                    "COHPACK_THREADS_TILES: `{t}` is not a tiling AxB of two positive counts"
+                ),
+            }
+        })
+        .collect()
 }
 
 fn milliseconds(seconds: f64) -> String {
