@@ -13,7 +13,8 @@
 # time of every job and step) and WORK_DIR/logs/ (the progress lines of every sample).
 #
 # Scheduling: every sample of both ensembles is one job (`cohpack run --sample K`, the same bits as in the
-# whole part's run), one thread each, FIG3_JOBS at a time (default: the number of cores), largest N first.
+# whole part's run), one thread each (FIG3_THREADS below), FIG3_JOBS at a time (default: the number of cores),
+# largest N first.
 # Longest-first keeps every core busy to the end: running the parts one after another would leave all but
 # one core idle during each N = 10976 sample, the longest job of the set. Each job's progress lines go to
 # its log, and a line here says when each job starts and ends.
@@ -24,12 +25,22 @@
 # less aggregation at N = 1400, Phi(0.01) moved by -0.0003 +- 0.0008 (rr) and +0.0010 +- 0.0015 (norr), paired
 # over 5 samples each; the default is MODEL.md's one cluster.
 # FIG3_PARTS="N:SAMPLES ..." replaces the parts (default "1400:5 5600:4 10976:1"), for a quick try of the chain.
+# FIG3_THREADS="N:THREADS ..." runs each sample of N disks on that many threads instead of one, for a machine
+# with more cores than the samples fill: the critical path is the N = 10976 sample, whose four blocks can use
+# four threads (same bits on any number; validation/cost.md). Keep the threads of the jobs that run together
+# within the cores: FIG3_JOBS counts jobs, not threads.
 # COHPACK=BINARY runs that binary instead of building target/release/cohpack (a long data set keeps its build
 # while the tree changes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:?usage: validation/fig3-dataset.sh WORK_DIR [RUN_OPTIONS...]}
 shift
+for pair in ${FIG3_THREADS:-}; do
+  if ! [[ $pair =~ ^[0-9]+:[1-9][0-9]*$ ]]; then
+    echo "FIG3_THREADS: expected N:THREADS pairs like \"10976:4 5600:2\", got \"$pair\"" >&2
+    exit 2
+  fi
+done
 mkdir -p "$work/logs"
 if [ -n "${COHPACK:-}" ]; then
   bin=$COHPACK
@@ -56,9 +67,10 @@ done | sort -k2,2nr -k1,1 -k4,4n)
 job() {
   local rr=${*: -4:1} n=${*: -3:1} samples=${*: -2:1} k=${*: -1:1}
   set -- "${@:1:$#-4}"
-  local name="paper-$rr-$n sample $k" log="$work/logs/paper-$rr-$n-$k.log" t0=$SECONDS
-  echo "[fig3-dataset] $name: started ($log)"
-  if RAYON_NUM_THREADS=1 "$bin" run "configs/paper-fig3-$rr.toml" --out "$work/paper-$rr-$n" \
+  local name="paper-$rr-$n sample $k" log="$work/logs/paper-$rr-$n-$k.log" t0=$SECONDS threads=1 pair
+  for pair in ${FIG3_THREADS:-}; do [ "${pair%%:*}" = "$n" ] && threads=${pair#*:}; done
+  echo "[fig3-dataset] $name: started on $threads thread(s) ($log)"
+  if RAYON_NUM_THREADS=$threads "$bin" run "configs/paper-fig3-$rr.toml" --out "$work/paper-$rr-$n" \
     --set "sample.n=$n" --set "sample.samples=$samples" --sample "$k" --resume "$@" >>"$log" 2>&1; then
     echo "run $name,$((SECONDS - t0))" >>"$timing"
     echo "[fig3-dataset] $name: done in $((SECONDS - t0)) s ($(elapsed) s in all)"
@@ -69,7 +81,7 @@ job() {
   fi
 }
 export -f job elapsed
-export work bin timing start
+export work bin timing start FIG3_THREADS
 jobs=${FIG3_JOBS:-$(nproc)}
 echo "[fig3-dataset] $(echo "$jobs_list" | wc -l) samples, $jobs at a time, largest first"
 if ! echo "$jobs_list" | xargs -P "$jobs" -L 1 bash -c 'job "$@"' job "$@"; then
