@@ -523,3 +523,56 @@ fn the_bath_keys_are_required_by_a_brownian_aggregation_and_refused_by_a_ballist
         assert!(ok.is_ok(), "{:?}", ok.err());
     }
 }
+
+/// A CSV row with more cells than the header (a label with a comma in it, unquoted) is refused with
+/// its line named, by the reader and by `plot`, instead of its cells landing in the wrong columns; the
+/// program's own tables quote such a cell and read it back whole.
+#[test]
+fn a_ragged_csv_row_is_refused_and_a_comma_in_a_cell_is_quoted() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("table.csv");
+    std::fs::write(
+        &csv,
+        "setting,time,clusters\n\nrr,50,1061\nrr, N = 10976,100,424\n",
+    )
+    .unwrap();
+    let e = cohpack::io::table::read_csv(&csv).unwrap_err();
+    assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+    assert!(
+        e.to_string()
+            .contains("line 4 has 4 cells where the header has 3"),
+        "{e}"
+    );
+    let out = dir.path().join("figure");
+    let e = cohpack::io::plot::plot_table(&csv, "time", "clusters", Some("setting"), "", &out)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("table.csv") && e.contains("line 4"), "{e}");
+    assert!(!out.with_extension("svg").exists());
+    // Written by the program, a cell with a comma (or a quote) is quoted and reads back whole; the
+    // other cells are written as they are.
+    let rows = vec![
+        vec!["rr".to_string(), "50".to_string(), "1061".to_string()],
+        vec![
+            "ballistic, mu_R/a = 0.005".to_string(),
+            "100".to_string(),
+            "a \"b\"".to_string(),
+        ],
+    ];
+    cohpack::io::table::write_csv(&csv, &["setting", "time", "clusters"], &rows).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(
+        text,
+        "setting,time,clusters\nrr,50,1061\n\"ballistic, mu_R/a = 0.005\",100,\"a \"\"b\"\"\"\n"
+    );
+    let (header, read) = cohpack::io::table::read_csv(&csv).unwrap();
+    assert_eq!(
+        (header, read),
+        (
+            vec!["setting".into(), "time".into(), "clusters".into()],
+            rows
+        )
+    );
+    cohpack::io::plot::plot_table(&csv, "time", "clusters", Some("setting"), "", &out).unwrap();
+    assert!(out.with_extension("svg").exists());
+}
