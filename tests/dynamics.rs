@@ -420,29 +420,43 @@ fn the_cell_accelerates_to_its_cap_undamped_and_creeps_when_damped() {
     assert!(it.strain_rate_record.max < creep);
 }
 
+/// An equilibrium search from `start` under P* = 0.01 for `max_time` (T0), with a tolerance no search
+/// meets, so that it runs the whole time; the drag `drag` after `drag_delay`, or once the cell has
+/// settled over `window` at `rate`.
+fn drag_search(
+    start: &Packing,
+    drag: f64,
+    drag_delay: f64,
+    window: f64,
+    rate: f64,
+    max_time: f64,
+) -> Packing {
+    let mut p = start.clone();
+    let mut eq = DynamicEquilibrator {
+        law: LawParams::paper(0.005),
+        params: DynamicsParams {
+            drag,
+            drag_delay,
+            settle_window: window,
+            settled_strain_rate: rate,
+            ..DynamicsParams::default()
+        },
+        tolerance: 1e-12,
+        check_interval: 50,
+        max_time,
+    };
+    eq.equilibrate(&mut p, Load::Isotropic { pressure: 0.01 }, &mut Silent)
+        .unwrap();
+    p
+}
+
 /// With `drag_delay`, an equilibrium search runs its first `drag_delay` T0 without the drag: the same
 /// bits as a search with no drag over that time, and other bits than one with the drag from the start.
 #[test]
 fn the_drag_waits_for_its_delay() {
-    let law = LawParams::paper(0.005);
-    let start = common::aggregating_gas(&law, 60, 2, 20.0);
-    let load = Load::Isotropic { pressure: 0.01 };
-    let search = |drag: f64, drag_delay: f64, max_time: f64| {
-        let mut p = start.clone();
-        let mut eq = DynamicEquilibrator {
-            law,
-            params: DynamicsParams {
-                drag,
-                drag_delay,
-                ..DynamicsParams::default()
-            },
-            tolerance: 1e-12,
-            check_interval: 50,
-            max_time,
-        };
-        eq.equilibrate(&mut p, load, &mut Silent).unwrap();
-        p
-    };
+    let start = common::aggregating_gas(&LawParams::paper(0.005), 60, 2, 20.0);
+    let search =
+        |drag, drag_delay, max_time| drag_search(&start, drag, drag_delay, 0.0, 0.0, max_time);
     let delayed = search(2.0, 1.0, 0.9);
     assert_eq!(delayed.position, search(0.0, 0.0, 0.9).position);
     assert_eq!(delayed.velocity, search(0.0, 0.0, 0.9).velocity);
@@ -452,4 +466,24 @@ fn the_drag_waits_for_its_delay() {
         search(2.0, 1.0, 2.0).velocity,
         search(0.0, 0.0, 2.0).velocity
     );
+}
+
+/// With `settle_window`, the drag starts once the cell's mean strain rate over a whole window is below
+/// `settled_strain_rate`: while the gas collapses at the cap it stays off (the drag-free bits), and a
+/// rate no collapse can reach lets it start at the first check a window in, as `drag_delay` would.
+#[test]
+fn the_drag_waits_for_the_cell_to_settle() {
+    let start = common::aggregating_gas(&LawParams::paper(0.005), 60, 2, 20.0);
+    let search = |drag, drag_delay, window, rate, max_time| {
+        drag_search(&start, drag, drag_delay, window, rate, max_time)
+    };
+    let free = search(0.0, 0.0, 0.0, 0.0, 0.9);
+    // The loose gas under P* = 0.01 compresses at the cap for far longer than this search.
+    let collapsing = search(2.0, 1e9, 0.2, 1e-5, 0.9);
+    assert_eq!(collapsing.position, free.position);
+    assert_eq!(collapsing.velocity, free.velocity);
+    // Any motion is below a rate of 1 / T0, ten times the cap: settled once a window is recorded.
+    let settled = search(2.0, 1e9, 0.5, 1.0, 0.9);
+    assert_eq!(settled.velocity, search(2.0, 0.5, 0.0, 0.0, 0.9).velocity);
+    assert_ne!(settled.velocity, free.velocity);
 }

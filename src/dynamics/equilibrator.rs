@@ -1,11 +1,12 @@
 //! The dynamic ramp as an [`Equilibrator`]: integrate with the barostat (and the global drag, once
-//! `drag_delay` has passed) until the equilibrium criterion of docs/MODEL.md section 5 holds, checked every
-//! `check_interval` steps.
+//! `drag_delay` has passed, or earlier once the cell has settled over `settle_window`) until the
+//! equilibrium criterion of docs/MODEL.md section 5 holds, checked every `check_interval` steps.
 
 use super::{DynamicsParams, Integrator};
 use crate::equilibrium::{Equilibrator, EquilibriumReport, Monitor, Progress, SolverError};
 use crate::model::stress::pressure;
 use crate::model::{LawParams, Load, Packing};
+use std::collections::VecDeque;
 
 pub struct DynamicEquilibrator {
     pub law: LawParams,
@@ -31,15 +32,24 @@ impl DynamicEquilibrator {
         let start = packing.time;
         let mut it = Integrator::new(self.law, self.params, packing)?;
         let mut residuals = it.residuals(packing, &load);
+        let mut watch = (self.params.settle_window > 0.0).then(|| CellWatch {
+            window: self.params.settle_window,
+            rate: self.params.settled_strain_rate,
+            history: VecDeque::new(),
+        });
+        let mut drag_on = false;
         while !residuals.is_equilibrium(self.tolerance)
             && packing.time - start < self.max_time
             && !stop(packing)
         {
-            let drag = if packing.time - start < self.params.drag_delay {
-                0.0
-            } else {
-                self.params.drag
-            };
+            if !drag_on {
+                let elapsed = packing.time - start;
+                drag_on = elapsed >= self.params.drag_delay
+                    || watch
+                        .as_mut()
+                        .is_some_and(|w| w.settled(elapsed, packing.cell.lengths));
+            }
+            let drag = if drag_on { self.params.drag } else { 0.0 };
             it.run(packing, &load, drag, self.check_interval)?;
             residuals = it.residuals(packing, &load);
             monitor.update(&Progress {
@@ -61,6 +71,31 @@ impl DynamicEquilibrator {
             stability: None,
             strain_rate: it.strain_rate_record,
         })
+    }
+}
+
+/// The cell's edge lengths at the checks of the last `window` (T0) of a search.
+struct CellWatch {
+    window: f64,
+    /// Mean strain rate (1/T0) below which the cell counts as settled.
+    rate: f64,
+    /// `(time, lengths)` at the checks, oldest first, back to the last one at least `window` ago.
+    history: VecDeque<(f64, [f64; 2])>,
+}
+
+impl CellWatch {
+    /// Record the cell at `time` (T0 since the search began) and say whether it has settled: a whole
+    /// window recorded, and `|ln(L_k(time) / L_k(then))|` below `rate (time - then)` on both edges,
+    /// `then` the last check at least `window` ago.
+    fn settled(&mut self, time: f64, lengths: [f64; 2]) -> bool {
+        self.history.push_back((time, lengths));
+        while self.history.len() > 1 && self.history[1].0 <= time - self.window {
+            self.history.pop_front();
+        }
+        let (then, before) = self.history[0];
+        let span = time - then;
+        span >= self.window
+            && (0..2).all(|k| (lengths[k] / before[k]).ln().abs() <= self.rate * span)
     }
 }
 

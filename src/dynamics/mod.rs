@@ -53,6 +53,14 @@ pub struct DynamicsParams {
     /// drag then quenches the ringing of the tangential and rolling springs that the normal dashpot
     /// leaves (docs/barostat.md). 0: the drag acts from the start.
     pub drag_delay: f64,
+    /// Window (T0) over which the cell counts as settled: with a window, the drag also starts before
+    /// `drag_delay` is over, once the cell's mean strain rate over the last `settle_window`,
+    /// `|ln(L_k(t) / L_k(t - settle_window))| / settle_window`, is below `settled_strain_rate` on both
+    /// edges (a collapse runs at up to `max_strain_rate` and is then over). 0: no window, the drag
+    /// waits the whole `drag_delay`.
+    pub settle_window: f64,
+    /// The mean strain rate (1/T0) below which the cell counts as settled (see `settle_window`).
+    pub settled_strain_rate: f64,
     /// Cell mass `M_c` in units of the mean disk mass (intensive: the same barostat at every `N`).
     /// The default 1 is light enough that the cap, not the cell's inertia, limits a collapse, and
     /// heavier than the lightest cell the time step integrates stably in the densest states (about
@@ -86,6 +94,8 @@ impl DynamicsParams {
     pub fn validate(&self) -> Result<(), InvalidParameter> {
         positive("time_step_factor", self.time_step_factor)?;
         non_negative("drag_delay", self.drag_delay)?;
+        non_negative("settle_window", self.settle_window)?;
+        non_negative("settled_strain_rate", self.settled_strain_rate)?;
         non_negative("drag", self.drag)?;
         positive("cell_mass", self.cell_mass)?;
         non_negative("cell_damping", self.cell_damping)?;
@@ -100,6 +110,8 @@ impl Default for DynamicsParams {
             time_step_factor: 0.2,
             drag: 0.05,
             drag_delay: 200.0,
+            settle_window: 0.0,
+            settled_strain_rate: 1e-5,
             cell_mass: 1.0,
             cell_damping: 0.0,
             max_strain_rate: 1e-3,
