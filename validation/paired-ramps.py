@@ -2,13 +2,17 @@
 """Two variants of the same ramps, paired sample by sample: Phi and z at every P*, the paired differences
 against the samples' own scatter, and what each variant cost (simulated time and steps).
 
-Usage: paired-ramps.py OUT_STEM --ref RUN... --var RUN... [--labels REF VAR]
+Usage: paired-ramps.py OUT_STEM --ref RUN... --var RUN... [--labels REF VAR] [--split P]
 
 Each RUN is a sample's run directory (its `states.csv`); the i-th --ref run is paired with the i-th --var
 run, which should start from the same aggregate (`cohpack run --from-aggregate`). Writes OUT_STEM.csv (one
 row per P* index: the P*, both means, the mean paired difference and its standard error, the spread of the
 reference samples, and the simulated time of both), OUT_STEM-curves.csv (the means in long form, one row
-per variant and state, for `cohpack plot --series variant`), and prints a markdown summary.
+per variant and state, for `cohpack plot --series variant`), and prints a markdown summary. Where the
+ramps part onto other branches, a state's difference is of either sign from sample to sample; the summary
+also gives, per sample, the mean difference over the states below and above P* = `--split` (default 1),
+and the mean of those over the samples with its standard error: one number per range that the branching
+cannot fake.
 Only the standard library is used.
 """
 import argparse
@@ -41,6 +45,7 @@ def main():
     ap.add_argument("--ref", nargs="+", required=True)
     ap.add_argument("--var", nargs="+", required=True)
     ap.add_argument("--labels", nargs=2, default=["ref", "var"])
+    ap.add_argument("--split", type=float, default=1.0)
     a = ap.parse_args()
     if len(a.ref) != len(a.var):
         sys.exit(f"paired-ramps.py: {len(a.ref)} --ref runs but {len(a.var)} --var runs; they pair in order")
@@ -112,6 +117,15 @@ def main():
               + (" (" + ", ".join(f"P* {r['p_star']:.4g}: {r[d]:+.4f} ± {r[err]:.4f}, s.e. {r[spread] / math.sqrt(n):.4f}" for r in moved) + ")" if moved else ""))
         worst = max(rows, key=lambda r: abs(r[d]) / r[spread] if r[spread] > 0 else 0)
         print(f"largest |d{name}| against the spread of the reference samples: {abs(worst[d]) / worst[spread]:.2f} at P* {worst['p_star']:.4g}")
+    for q, column, digits in (("Phi", "solid_fraction", 4), ("z", "z", 3)):
+        for name, inside in ((f"P* < {a.split:g}", lambda p: p < a.split), (f"P* >= {a.split:g}", lambda p: p >= a.split)):
+            per_sample = [statistics.mean(float(v[i][column]) - float(r[i][column])
+                                          for i in range(depth) if inside(float(r[i]["p_star"])))
+                          for r, v in pairs if any(inside(float(r[i]["p_star"])) for i in range(depth))]
+            if per_sample:
+                m, e = mean_err(per_sample)
+                print(f"mean d{q} over {name}, per sample: {m:+.{digits}f} ± {e:.{digits}f} "
+                      f"({', '.join(f'{x:+.{digits}f}' for x in per_sample)})")
     t_ref = sum(r[f"time_{ref_label}"] for r in rows)
     t_var = sum(r[f"time_{var_label}"] for r in rows)
     print(f"simulated time per sample over these states: {t_ref:.0f} T0 ({ref_label}), {t_var:.0f} T0 ({var_label}), ratio {t_ref / t_var:.2f}")

@@ -1,0 +1,81 @@
+#!/usr/bin/env python3
+"""The Fig. 3 data set's cost projected from the T0 of its N = 1400 ramps, for a protocol not run at full size.
+
+Usage: validation/dataset-projection.py --ramp rr=T0 --ramp norr=T0 [--largest-cluster-fraction]
+                                        [--speedup T=S ...]
+
+A ramp (assembly and the 26 states) takes about as many T0 at N = 10976 as at N = 1400 (validation/cost.md,
+"The data set timed: in part"), so the mean T0 a ramp of a protocol's five N = 1400 samples (`--ramp`,
+e.g. the sum of `sim_time` in each sample's states.csv, averaged) gives the ramp of every sample. Each
+sample's one-thread time is then its aggregation plus T0 x steps a T0 x time a disk-step x N, with the
+inputs below, measured on the machine the data set ran on (cost.md): the data set's parts are those of
+configs/paper-fig3-*.toml (5 x 1400, 4 x 5600, 1 x 10976 per setting). `--largest-cluster-fraction`
+ends each aggregation at 99 % of the disks in one cluster (`aggregation.largest_cluster_fraction =
+0.99`), charged at the fraction of the N = 10976 aggregation's T0 it saved there. Prints the core-hours,
+the lower bound core-hours / 16 on 16 cores, and the critical path (the longest sample) on one thread, at
+each `--speedup T=S` (default 2=1.7, threads.md) and on four perfect threads (N = 10976 has four blocks).
+A projection, not a timing: the inputs marked "assumed" were not measured.
+"""
+
+import argparse
+import sys
+
+STEPS_PER_T0 = 7746  # the dynamic ramp's time step at the papers' law (states.csv: steps / sim_time)
+PARTS = [(1400, 5), (5600, 4), (10976, 1)]
+# Seconds a disk-step of a ramp, one thread, two jobs on two cores.
+DISK_STEP = {
+    ("rr", 1400): 20e-9, ("norr", 1400): 20e-9,  # the N = 1400 ramps of settle-window.md
+    ("rr", 5600): 30e-9, ("norr", 5600): 30e-9,  # assumed, between N = 1400 and 10976
+    ("rr", 10976): 1 / (2700 * 10976), ("norr", 10976): 1 / (2200 * 10976),  # the data set's states
+}
+# One-thread seconds of an aggregation to one cluster.
+AGGREGATION = {
+    ("rr", 1400): 120, ("norr", 1400): 450,  # measured 110-130 and 110-990 s (cost.md, 2026-12-24)
+    ("rr", 5600): 1150,  # measured, one sample
+    ("norr", 5600): 3930,  # assumed: the rr time times the norr / rr ratio at N = 10976
+    ("rr", 10976): 3483, ("norr", 10976): 11916,  # the data set's two samples
+}
+# T0 to 99 % of the disks in one cluster over T0 to one cluster, the N = 10976 samples.
+TO_99_PERCENT = {"rr": 650 / 1338, "norr": 1250 / 2297}
+
+
+def pairs(values, what):
+    out = {}
+    for value in values:
+        key, sep, number = value.partition("=")
+        try:
+            out[key] = float(number)
+        except ValueError:
+            sep = ""
+        if not sep:
+            sys.exit(f"dataset-projection.py: {what}: expected KEY=NUMBER, got `{value}`")
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ramp", action="append", required=True, help="SETTING=T0 (rr and norr)")
+    ap.add_argument("--largest-cluster-fraction", action="store_true")
+    ap.add_argument("--speedup", action="append", default=[], help="THREADS=SPEEDUP")
+    a = ap.parse_args()
+    ramp = pairs(a.ramp, "--ramp")
+    if sorted(ramp) != ["norr", "rr"]:
+        sys.exit(f"dataset-projection.py: --ramp: expected rr=T0 and norr=T0, got {sorted(ramp)}")
+    speedups = pairs(a.speedup or ["2=1.7"], "--speedup")
+    samples = []
+    for setting in ("rr", "norr"):
+        for n, count in PARTS:
+            aggregation = AGGREGATION[(setting, n)] * (TO_99_PERCENT[setting] if a.largest_cluster_fraction else 1)
+            seconds = aggregation + ramp[setting] * STEPS_PER_T0 * DISK_STEP[(setting, n)] * n
+            print(f"{setting} N = {n}: {seconds / 3600:.2f} h a sample ({aggregation / 3600:.2f} h aggregation), x {count}")
+            samples += [(seconds, setting, n)] * count
+    core_hours = sum(s for s, _, _ in samples) / 3600
+    longest, setting, n = max(samples)
+    print(f"core-hours: {core_hours:.1f}; on 16 cores at least {core_hours / 16:.2f} h")
+    on_threads = ", ".join(f"{longest / 3600 / s:.2f} h on {t} threads" for t, s in sorted(speedups.items()))
+    print(f"critical path: {setting} N = {n}, {longest / 3600:.2f} h on one thread, {on_threads}, "
+          f"{longest / 3600 / 4:.2f} h on four perfect threads")
+
+
+if __name__ == "__main__":
+    main()
