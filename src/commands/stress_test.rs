@@ -227,13 +227,13 @@ fn scene(
     }
 }
 
-/// The overrides of a small whole-protocol case: `n` disks, seed 4, at most 500 T0 per state, then
-/// `extra`.
+/// The overrides of a small whole-protocol case: `n` disks, seed 4, at most 1000 T0 per state (the
+/// assembly of 16 disks with `mu_R/a = 0.5` collapses at the cap for about 500 T0), then `extra`.
 fn small(n: usize, extra: &[&str]) -> Vec<String> {
     let mut v = vec![
         format!("sample.n={n}"),
         "sample.seed=4".into(),
-        "equilibrium.max_time=500".into(),
+        "equilibrium.max_time=1000".into(),
     ];
     v.extend(extra.iter().map(|s| s.to_string()));
     v

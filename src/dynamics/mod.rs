@@ -48,16 +48,19 @@ pub struct DynamicsParams {
     pub time_step_factor: f64,
     /// Global drag rate `gamma` (1/T0) while seeking equilibrium under load, after `drag_delay`.
     pub drag: f64,
-    /// Simulated time (T0) at the start of every equilibrium search during which the drag is off:
+    /// The longest time (T0) at the start of every equilibrium search during which the drag is off:
     /// the collapse that a new load sets off runs with the contacts' own dissipation only, and the
     /// drag then quenches the ringing of the tangential and rolling springs that the normal dashpot
-    /// leaves (docs/barostat.md). 0: the drag acts from the start.
+    /// leaves (docs/barostat.md). With a `settle_window` the drag starts earlier, once the cell has
+    /// settled; the default 1000 T0 is a bound for a cell that does not, about five times the
+    /// longest collapse at the cap (the rr assembly's, about 200 T0). 0: the drag acts from the start.
     pub drag_delay: f64,
-    /// Window (T0) over which the cell counts as settled: with a window, the drag also starts before
+    /// Window (T0) over which the cell counts as settled: with a window, the drag starts before
     /// `drag_delay` is over, once the cell's mean strain rate over the last `settle_window`,
     /// `|ln(L_k(t) / L_k(t - settle_window))| / settle_window`, is below `settled_strain_rate` on both
-    /// edges (a collapse runs at up to `max_strain_rate` and is then over). 0: no window, the drag
-    /// waits the whole `drag_delay`.
+    /// edges (a collapse runs at up to `max_strain_rate` and is then over), so the drag acts after
+    /// the collapse wherever it ends (default 10 T0). 0: no window, the drag waits the whole
+    /// `drag_delay`.
     pub settle_window: f64,
     /// The mean strain rate (1/T0) below which the cell counts as settled (see `settle_window`).
     pub settled_strain_rate: f64,
@@ -109,8 +112,8 @@ impl Default for DynamicsParams {
         DynamicsParams {
             time_step_factor: 0.2,
             drag: 0.05,
-            drag_delay: 200.0,
-            settle_window: 0.0,
+            drag_delay: 1000.0,
+            settle_window: 10.0,
             settled_strain_rate: 1e-5,
             cell_mass: 1.0,
             cell_damping: 0.0,

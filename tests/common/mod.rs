@@ -48,7 +48,8 @@ pub fn small_config(n: usize, extra: &[&str]) -> Config {
         "protocol.final_pressure=0.0422".into(),
         "equilibrium.max_time=2000".into(),
         // The protocol's mechanics, not the barostat's physics: the cell at the paper's cap and the drag
-        // from the start keep each state to seconds (the defaults spend 200 T0 drag-free per state).
+        // from the start keep each state to seconds (the defaults keep the drag off until the cell has
+        // settled).
         "dynamics.max_strain_rate=0.05".into(),
         "dynamics.drag_delay=0".into(),
     ];
