@@ -2,7 +2,7 @@
 """The Fig. 3 data set's cost projected from the T0 of its N = 1400 ramps, for a protocol not run at full size.
 
 Usage: validation/dataset-projection.py --ramp rr=T0 --ramp norr=T0 [--largest-cluster-fraction]
-                                        [--speedup T=S ...]
+                                        [--speedup T=S ...] [--cores C,C,...]
 
 A ramp (assembly and the 26 states) takes about as many T0 at N = 10976 as at N = 1400 (validation/cost.md,
 "The data set timed: in part"), so the mean T0 a ramp of a protocol's five N = 1400 samples (`--ramp`,
@@ -13,7 +13,10 @@ configs/paper-fig3-*.toml (5 x 1400, 4 x 5600, 1 x 10976 per setting). `--larges
 ends each aggregation at 99 % of the disks in one cluster (`aggregation.largest_cluster_fraction =
 0.99`), charged at the fraction of the N = 10976 aggregation's T0 it saved there. Prints the core-hours,
 the lower bound core-hours / 16 on 16 cores, and the critical path (the longest sample) on one thread, at
-each `--speedup T=S` (default 2=1.7, threads.md) and on four perfect threads (N = 10976 has four blocks).
+each `--speedup T=S` (default 2=1.7, threads.md) and on four perfect threads (N = 10976 has four blocks),
+and for each `--cores C` (default 2,16,64) the lower bound of the wall time on C cores: the larger of
+core-hours / C and the critical path on the threads C leaves it (one core: one thread; two or three: the
+two-thread speed-up; four and more: four perfect threads, the most its blocks can use).
 A projection, not a timing: the inputs marked "assumed" were not measured.
 """
 
@@ -57,7 +60,14 @@ def main():
     ap.add_argument("--ramp", action="append", required=True, help="SETTING=T0 (rr and norr)")
     ap.add_argument("--largest-cluster-fraction", action="store_true")
     ap.add_argument("--speedup", action="append", default=[], help="THREADS=SPEEDUP")
+    ap.add_argument("--cores", default="2,16,64", help="C,C,... (default 2,16,64)")
     a = ap.parse_args()
+    try:
+        cores = [int(c) for c in a.cores.split(",")]
+    except ValueError:
+        cores = []
+    if not cores or min(cores) < 1:
+        sys.exit(f"dataset-projection.py: --cores: expected positive integers like 2,16,64, got `{a.cores}`")
     ramp = pairs(a.ramp, "--ramp")
     if sorted(ramp) != ["norr", "rr"]:
         sys.exit(f"dataset-projection.py: --ramp: expected rr=T0 and norr=T0, got {sorted(ramp)}")
@@ -75,6 +85,11 @@ def main():
     on_threads = ", ".join(f"{longest / 3600 / s:.2f} h on {t} threads" for t, s in sorted(speedups.items()))
     print(f"critical path: {setting} N = {n}, {longest / 3600:.2f} h on one thread, {on_threads}, "
           f"{longest / 3600 / 4:.2f} h on four perfect threads")
+    two = next((v for t, v in speedups.items() if t == "2"), 1.7)  # the two-thread speed-up
+    for c in cores:
+        path = longest / (1 if c == 1 else two if c < 4 else 4)
+        print(f"{c} cores: at least {max(core_hours / c, path / 3600):.2f} h "
+              f"(core-hours / {c}: {core_hours / c:.2f} h, critical path: {path / 3600:.2f} h)")
 
 
 if __name__ == "__main__":
