@@ -46,7 +46,8 @@ use serde::{Deserialize, Serialize};
 pub struct DynamicsParams {
     /// `dt omega_max` (see the module docs).
     pub time_step_factor: f64,
-    /// Global drag rate `gamma` (1/T0) while seeking equilibrium under load, after `drag_delay`.
+    /// Global drag rate `gamma` (1/T0) while seeking equilibrium under load, once the cell has settled
+    /// (`settle_window`) or at the latest after `drag_delay`.
     pub drag: f64,
     /// The longest time (T0) at the start of every equilibrium search during which the drag is off:
     /// the collapse that a new load sets off runs with the contacts' own dissipation only, and the
