@@ -21,7 +21,7 @@
 
 use crate::analysis::ensemble::{average_at_equal_pressure, AveragedPoint, CurvePoint};
 use crate::commands::{ArgHelp, Labels, Output, Quiet, RunDirs};
-use crate::dynamics::DynamicEquilibrator;
+use crate::dynamics::{DynamicEquilibrator, DynamicsParams};
 use crate::equilibrium::{Equilibrator, Silent};
 use crate::io::config::{Config, ConfigError, Solver};
 use crate::io::rundir::{load_state, RunError, RunRecord, StateRow};
@@ -534,6 +534,11 @@ pub fn tension_run(
             got: unload_to.to_string(),
         }));
     }
+    if options.stepwise_dynamic {
+        if let Some(warning) = drag_warning(&config.dynamics, options.dynamic_budget) {
+            eprintln!("warning: {}: {warning}", run_dir.display());
+        }
+    }
     let states = chosen_states(&record, run_dir, options)?;
     std::fs::create_dir_all(out).map_err(|source| RunError::Directory {
         path: out.display().to_string(),
@@ -555,6 +560,23 @@ pub fn tension_run(
     }
     write_table(&out.join("tension.csv"), &rows)?;
     Ok(rows)
+}
+
+/// Why the dynamic stepwise test of a run with these dynamics cannot work within `budget` (T0 a
+/// tension step), if it cannot: without a settle window the drag waits the whole `drag_delay`, and a
+/// budget no longer than that ends every step before the drag quenches the ringing of the tangential
+/// and rolling springs, so with rolling resistance no step reaches equilibrium (e.g. a run whose
+/// config.toml has `settle_window = 0` and `drag_delay = 200` under the default budget of 200 T0).
+pub fn drag_warning(dynamics: &DynamicsParams, budget: f64) -> Option<String> {
+    (dynamics.drag > 0.0 && dynamics.settle_window == 0.0 && dynamics.drag_delay >= budget).then(|| {
+        format!(
+            "the run's dynamics.drag_delay = {} T0 with dynamics.settle_window = 0 keeps the drag off for \
+             the whole --dynamic-budget of {budget} T0 of every tension step, so the dynamic stepwise \
+             test may find no equilibrium and report a strength near 0; set dynamics.settle_window = 10 \
+             (the default) in the run's config.toml, or use --no-stepwise-dynamic",
+            dynamics.drag_delay
+        )
+    })
 }
 
 /// The states to test (`options.states`, else [`default_states`]), refused where the run has no such
@@ -1005,6 +1027,33 @@ pub fn tension_command(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The dynamic stepwise test is warned about exactly when the drag cannot start within a step's
+    /// budget: no settle window and a delay at least the budget, with a drag at all.
+    #[test]
+    fn the_tension_test_warns_when_the_drag_cannot_start_within_a_step() {
+        let defaults = DynamicsParams::default();
+        assert!(
+            drag_warning(&defaults, 200.0).is_none(),
+            "the window starts it"
+        );
+        let fixed = DynamicsParams {
+            settle_window: 0.0,
+            drag_delay: 200.0,
+            ..defaults
+        };
+        let warning = drag_warning(&fixed, 200.0).expect("the delay fills the budget");
+        assert!(warning.contains("dynamics.settle_window") && warning.contains("--dynamic-budget"));
+        assert!(
+            drag_warning(&fixed, 400.0).is_none(),
+            "200 T0 of the budget are left"
+        );
+        let no_drag = DynamicsParams { drag: 0.0, ..fixed };
+        assert!(
+            drag_warning(&no_drag, 200.0).is_none(),
+            "no drag to wait for"
+        );
+    }
 
     /// `quantities` and the columns of `tension.csv` name the same values in the same order.
     #[test]
