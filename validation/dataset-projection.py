@@ -2,7 +2,7 @@
 """The Fig. 3 data set's cost projected from the T0 of its N = 1400 ramps, for a protocol not run at full size.
 
 Usage: validation/dataset-projection.py --ramp rr=T0 --ramp norr=T0 [--largest-cluster-fraction]
-                                        [--speedup T=S ...] [--cores C,C,...]
+                                        [--aggregation-step F] [--speedup T=S ...] [--cores C,C,...]
 
 A ramp (assembly and the 26 states) takes about as many T0 at N = 10976 as at N = 1400 (validation/cost.md,
 "The data set timed: in part"), so the mean T0 a ramp of a protocol's five N = 1400 samples (`--ramp`,
@@ -11,7 +11,10 @@ sample's one-thread time is then its aggregation plus T0 x steps a T0 x time a d
 inputs below, measured on the machine the data set ran on (cost.md): the data set's parts are those of
 configs/paper-fig3-*.toml (5 x 1400, 4 x 5600, 1 x 10976 per setting). `--largest-cluster-fraction`
 ends each aggregation at 99 % of the disks in one cluster (`aggregation.largest_cluster_fraction =
-0.99`), charged at the fraction of the N = 10976 aggregation's T0 it saved there. Prints the core-hours,
+0.99`), charged at the fraction of the N = 10976 aggregation's T0 it saved there. `--aggregation-step F`
+charges each aggregation at `aggregation.time_step_factor = F` instead of the dynamics' 0.2: its steps
+times 0.2 / F, the T0 to one cluster taken as unchanged (as measured on the N = 1400 pairs,
+validation/aggregation.md). Prints the core-hours,
 the lower bound core-hours / 16 on 16 cores, and the critical path (the longest sample) on one thread, at
 each `--speedup T=S` (default 2=1.7, threads.md) and on four perfect threads (N = 10976 has four blocks),
 and for each `--cores C` (default 2,16,64) the lower bound of the wall time on C cores: the larger of
@@ -38,6 +41,8 @@ AGGREGATION = {
     ("norr", 5600): 3930,  # assumed: the rr time times the norr / rr ratio at N = 10976
     ("rr", 10976): 3483, ("norr", 10976): 11916,  # the data set's two samples
 }
+# The time step factor the aggregations above ran at (the dynamics' default).
+AGGREGATION_STEP = 0.2
 # T0 to 99 % of the disks in one cluster over T0 to one cluster, the N = 10976 samples.
 TO_99_PERCENT = {"rr": 650 / 1338, "norr": 1250 / 2297}
 
@@ -59,9 +64,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ramp", action="append", required=True, help="SETTING=T0 (rr and norr)")
     ap.add_argument("--largest-cluster-fraction", action="store_true")
+    ap.add_argument("--aggregation-step", type=float, default=AGGREGATION_STEP,
+                    help=f"aggregation.time_step_factor (default {AGGREGATION_STEP}, the dynamics')")
     ap.add_argument("--speedup", action="append", default=[], help="THREADS=SPEEDUP")
     ap.add_argument("--cores", default="2,16,64", help="C,C,... (default 2,16,64)")
     a = ap.parse_args()
+    if not a.aggregation_step > 0:
+        sys.exit(f"dataset-projection.py: --aggregation-step: expected a number > 0, got {a.aggregation_step}")
     try:
         cores = [int(c) for c in a.cores.split(",")]
     except ValueError:
@@ -76,6 +85,7 @@ def main():
     for setting in ("rr", "norr"):
         for n, count in PARTS:
             aggregation = AGGREGATION[(setting, n)] * (TO_99_PERCENT[setting] if a.largest_cluster_fraction else 1)
+            aggregation *= AGGREGATION_STEP / a.aggregation_step
             seconds = aggregation + ramp[setting] * STEPS_PER_T0 * DISK_STEP[(setting, n)] * n
             print(f"{setting} N = {n}: {seconds / 3600:.2f} h a sample ({aggregation / 3600:.2f} h aggregation), x {count}")
             samples += [(seconds, setting, n)] * count
