@@ -38,13 +38,15 @@ DISK_STEP = {
 AGGREGATION = {
     ("rr", 1400): 120, ("norr", 1400): 450,  # measured 110-130 and 110-990 s (cost.md, 2026-12-24)
     ("rr", 5600): 1150,  # measured, one sample
-    ("norr", 5600): 3930,  # assumed: the rr time times the norr / rr ratio at N = 10976
-    ("rr", 10976): 3483, ("norr", 10976): 11916,  # the data set's two samples
+    ("rr", 10976): 3483,  # the data set's run of 2026-12-24/25 (busy machine)
+    ("norr", 10976): 6080,  # the data set's run of e589c36, 2026-12-25 (two jobs on two cores)
 }
+# assumed: the rr time times the norr / rr ratio at N = 10976
+AGGREGATION[("norr", 5600)] = AGGREGATION[("rr", 5600)] * AGGREGATION[("norr", 10976)] / AGGREGATION[("rr", 10976)]
 # The time step factor the aggregations above ran at (the dynamics' default).
 AGGREGATION_STEP = 0.2
 # T0 to 99 % of the disks in one cluster over T0 to one cluster, the N = 10976 samples.
-TO_99_PERCENT = {"rr": 650 / 1338, "norr": 1250 / 2297}
+TO_99_PERCENT = {"rr": 650 / 1338, "norr": 1050 / 2369}
 
 
 def pairs(values, what):
