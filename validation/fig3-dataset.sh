@@ -18,10 +18,9 @@
 # Longest-first keeps every core busy to the end: running the parts one after another would leave all but
 # one core idle during each N = 10976 sample, the longest job of the set. Each job's progress lines go to
 # its log, and a line here says when each job starts and ends.
-# Cost: hours on 2 cores (validation/cost.md); the aggregation is a third to a half of it, and
-# `--set aggregation.time_step_factor=0.4` halves that (Phi(0.01) unchanged within +-0.002 over 5 paired
-# samples with rolling resistance; without it not resolved, a shift up to about 0.02 not excluded with
-# the dynamic assembly; validation/aggregation.md). `--set
+# Cost: hours on 2 cores (validation/README.md); the aggregation is about half of it, and
+# `--set aggregation.time_step_factor=0.4` halves that (Phi(0.01) unchanged within +-0.003 over 5 paired
+# samples with rolling resistance, +-0.007 without; validation/README.md). `--set
 # aggregation.largest_cluster_fraction=0.99` ends each aggregation once 99 % of the disks are one cluster: 24-55 %
 # less aggregation at N = 1400, Phi(0.01) moved by -0.0003 +- 0.0008 (rr) and +0.0010 +- 0.0015 (norr), paired
 # over 5 samples each; the default is MODEL.md's one cluster.
