@@ -568,7 +568,7 @@ pub fn tension_run(
 /// and rolling springs, so with rolling resistance no step reaches equilibrium (e.g. a run whose
 /// config.toml has `settle_window = 0` and `drag_delay = 200` under the default budget of 200 T0).
 pub fn drag_warning(dynamics: &DynamicsParams, budget: f64) -> Option<String> {
-    (dynamics.drag > 0.0 && dynamics.settle_window == 0.0 && dynamics.drag_delay >= budget).then(|| {
+    (dynamics.drag > 0.0 && !dynamics.drag_can_start_within(budget)).then(|| {
         format!(
             "the run's dynamics.drag_delay = {} T0 with dynamics.settle_window = 0 keeps the drag off for \
              the whole --dynamic-budget of {budget} T0 of every tension step, so the dynamic stepwise \

@@ -91,6 +91,13 @@ impl DynamicsParams {
     pub fn cell_inertia(&self, grains: &crate::model::Grains) -> f64 {
         self.cell_mass * grains.mean_mass()
     }
+
+    /// Whether an equilibrium search of at most `max_time` (T0) can have the drag at all: there is
+    /// one, and either a settle window may start it or `drag_delay` ends before the search does
+    /// (the rule of [`equilibrator::DynamicEquilibrator`]).
+    pub fn drag_can_start_within(&self, max_time: f64) -> bool {
+        self.drag > 0.0 && (self.settle_window > 0.0 || self.drag_delay < max_time)
+    }
 }
 
 impl DynamicsParams {
