@@ -96,6 +96,29 @@ def speedup_bounds(threads: int, measured: dict) -> tuple:
     return known[below], float(threads)
 
 
+def parse_cores(text: str) -> list:
+    """Core counts from `2,16,64` (empty: none)."""
+    try:
+        cores = [int(c) for c in text.split(",") if c]
+        if any(c < 1 for c in cores):
+            raise ValueError
+    except ValueError:
+        sys.exit(f"--cores: expected core counts like 2,16,64, got `{text}`")
+    return cores
+
+
+def parse_speedups(items) -> dict:
+    """{threads: speed-up} from `--speedup T=S` values."""
+    measured = {}
+    for item in items:
+        try:
+            t, s = item.split("=")
+            measured[int(t)] = float(s)
+        except ValueError:
+            sys.exit(f"--speedup: expected THREADS=SPEEDUP like 2=1.7, got `{item}`")
+    return measured
+
+
 def hours(seconds: float) -> str:
     return f"{seconds / 3600:.2f} h"
 
@@ -111,19 +134,8 @@ def main():
     work = args.work
     if not work.is_dir():
         sys.exit(f"{work}: not a directory (expected the WORK_DIR of fig3-dataset.sh)")
-    try:
-        cores = [int(c) for c in args.cores.split(",") if c]
-        if any(c < 1 for c in cores):
-            raise ValueError
-    except ValueError:
-        sys.exit(f"--cores: expected core counts like 2,16,64, got `{args.cores}`")
-    measured = {}
-    for item in args.speedup:
-        try:
-            t, s = item.split("=")
-            measured[int(t)] = float(s)
-        except ValueError:
-            sys.exit(f"--speedup: expected THREADS=SPEEDUP like 2=1.7, got `{item}`")
+    cores = parse_cores(args.cores)
+    measured = parse_speedups(args.speedup)
     per_sample, unnamed = ({}, 0.0) if args.pauses is None else paused_seconds(args.pauses)
 
     rows, parts = [], {}

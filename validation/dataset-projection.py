@@ -18,13 +18,20 @@ validation/aggregation.md). Prints the core-hours,
 the lower bound core-hours / 16 on 16 cores, and the critical path (the longest sample) on one thread, at
 each `--speedup T=S` (default 2=1.7, threads.md) and on four perfect threads (N = 10976 has four blocks),
 and for each `--cores C` (default 2,16,64) the lower bound of the wall time on C cores: the larger of
-core-hours / C and the critical path on the threads C leaves it (one core: one thread; two or three: the
-two-thread speed-up; four and more: four perfect threads, the most its blocks can use).
+core-hours / C and the critical path on the threads C leaves it (at most its blocks), at the measured
+speed-up for that thread count or, where none is given, perfect scaling: `dataset-cost.py`'s bounds.
 A projection, not a timing: the inputs marked "assumed" were not measured.
 """
 
 import argparse
+import importlib.util
 import sys
+from pathlib import Path
+
+# The data set's own accounting (blocks per sample, speed-up bounds, the flags' parsing), shared.
+_spec = importlib.util.spec_from_file_location("dataset_cost", Path(__file__).with_name("dataset-cost.py"))
+cost = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(cost)
 
 STEPS_PER_T0 = 7746  # the dynamic ramp's time step at the papers' law (states.csv: steps / sim_time)
 PARTS = [(1400, 5), (5600, 4), (10976, 1)]
@@ -73,16 +80,11 @@ def main():
     a = ap.parse_args()
     if not a.aggregation_step > 0:
         sys.exit(f"dataset-projection.py: --aggregation-step: expected a number > 0, got {a.aggregation_step}")
-    try:
-        cores = [int(c) for c in a.cores.split(",")]
-    except ValueError:
-        cores = []
-    if not cores or min(cores) < 1:
-        sys.exit(f"dataset-projection.py: --cores: expected positive integers like 2,16,64, got `{a.cores}`")
+    cores = cost.parse_cores(a.cores)
     ramp = pairs(a.ramp, "--ramp")
     if sorted(ramp) != ["norr", "rr"]:
         sys.exit(f"dataset-projection.py: --ramp: expected rr=T0 and norr=T0, got {sorted(ramp)}")
-    speedups = pairs(a.speedup or ["2=1.7"], "--speedup")
+    speedups = cost.parse_speedups(a.speedup or ["2=1.7"])
     samples = []
     for setting in ("rr", "norr"):
         for n, count in PARTS:
@@ -95,11 +97,13 @@ def main():
     longest, setting, n = max(samples)
     print(f"core-hours: {core_hours:.1f}; on 16 cores at least {core_hours / 16:.2f} h")
     on_threads = ", ".join(f"{longest / 3600 / s:.2f} h on {t} threads" for t, s in sorted(speedups.items()))
+    most = cost.blocks(n)
     print(f"critical path: {setting} N = {n}, {longest / 3600:.2f} h on one thread, {on_threads}, "
-          f"{longest / 3600 / 4:.2f} h on four perfect threads")
-    two = next((v for t, v in speedups.items() if t == "2"), 1.7)  # the two-thread speed-up
+          f"{longest / 3600 / most:.2f} h on {most} perfect threads")
     for c in cores:
-        path = longest / (1 if c == 1 else two if c < 4 else 4)
+        # The lower bound: the critical path at the best speed-up its threads may give.
+        _, fastest = cost.speedup_bounds(min(most, c), speedups)
+        path = longest / fastest
         print(f"{c} cores: at least {max(core_hours / c, path / 3600):.2f} h "
               f"(core-hours / {c}: {core_hours / c:.2f} h, critical path: {path / 3600:.2f} h)")
 
